@@ -1,26 +1,39 @@
 """Case files: load, inherit, convert to SI, validate.
 
 A case is a TOML file whose values are inline tables ``{value = ..., unit = "...",
-source = "..."}``. ``extends = "basic"`` inherits every value of ``basic.toml`` (looked up in the
-same folder) and overrides only what the file states. The schema below is the single list of
-what a case may contain; anything else is an error that names the file and the key.
+source = "..."}``. ``extends = "basic"`` inherits every value of ``basic.toml`` and overrides only
+what the file states. The schema below is the single list of what a case may contain; anything
+else is an error that names the file and the key.
+
+Case names are looked up along a search path (:func:`search_path`): the folder given as
+``cases_dir`` (``--cases-dir``), the folders in the environment variable ``XTALK_CASES``
+(``os.pathsep``-separated), ``./cases`` of the working directory, then the cases shipped inside
+the package (``xtalk.cases``, the project's top-level ``cases/``). ``extends = "NAME"`` looks
+beside the extending file first, then along the same path, so a user's own case file anywhere may
+``extends = "basic"`` and find the shipped basic.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 
 from . import effects as fx
 from .errors import InputError
 
-#: Folder of the cases shipped with the project.
-CASES_DIR = Path(__file__).resolve().parent.parent / "cases"
+#: Folder of the cases shipped with the package (the project's top-level ``cases/``, installed as
+#: the package data ``xtalk.cases``; a real folder in an editable and in a wheel install).
+CASES_DIR = Path(str(resources.files("xtalk.cases")))
+
+#: Environment variable with extra case folders, searched after ``--cases-dir`` (``os.pathsep``-separated).
+CASES_ENV = "XTALK_CASES"
 
 #: Accepted spellings of each canonical unit and their factor to it.
 UNITS: dict[str, dict[str, float]] = {
@@ -159,6 +172,9 @@ class Case:
         Files from the most basic ancestor to this case.
     values : Mapping[str, Value]
         Every schema key, by dotted name.
+    overrides : tuple of (str, str)
+        Values changed after loading (``--set`` or :meth:`with_values`), as (dotted key, value with
+        unit as shown), in the order given; empty for a case as its files state it.
 
     """
 
@@ -166,6 +182,20 @@ class Case:
     title: str
     chain: tuple[str, ...]
     values: Mapping[str, Value] = field(repr=False)
+    overrides: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def heading(self) -> str:
+        """Title for figures and reports: the file's title plus every override."""
+        if not self.overrides:
+            return self.title
+        return f"{self.title} — with " + ", ".join(f"{k} = {v}" for k, v in self.overrides)
+
+    @property
+    def label(self) -> str:
+        """Short name that says what was computed: ``basic`` or ``basic+bearing.h0=60um`` (output folders)."""
+        parts = [self.name] + [f"{k}={v.replace(' ', '')}" for k, v in self.overrides]
+        return "+".join(parts).replace("/", "_").replace(os.sep, "_")
 
     @property
     def effects(self) -> dict[str, dict[str, float]]:
@@ -183,12 +213,43 @@ class Case:
     def with_values(self, overrides: Mapping[str, float | str], source: str = "--set") -> Case:
         """Return a new case with some values replaced (values in canonical units)."""
         new = dict(self.values)
+        changed = dict(self.overrides)
         for key, raw in overrides.items():
             spec = _spec(key, source)
             si = _check(key, spec, raw, source)
-            new[key] = Value(si, spec.unit, source, source, f"{raw} {spec.unit}")
+            shown = display(si, spec.unit)
+            new[key] = Value(si, spec.unit, source, source, shown)
+            changed.pop(key, None)  # a key set twice is shown once, at its latest position and value
+            changed[key] = shown
         _check_relations(new, source)
-        return Case(self.name, self.title, self.chain, MappingProxyType(new))
+        return Case(self.name, self.title, self.chain, MappingProxyType(new), tuple(changed.items()))
+
+
+def display(value: float | str, unit: str) -> str:
+    """A value in the accepted spelling of its unit that gives 1 <= |number| < 1000 (``60 um``).
+
+    Parameters
+    ----------
+    value : float or str
+        Value in the canonical unit (choices are returned as they are).
+    unit : str
+        Canonical unit of the key.
+
+    """
+    if isinstance(value, str):
+        return value
+    spellings: dict[float, str] = {}
+    for name, factor in UNITS.get(unit, {unit: 1.0}).items():
+        if name and name != "µm":  # ASCII spellings, so the text is also a valid --set value and folder name
+            spellings.setdefault(factor, name)  # the first spelling of each factor is the canonical one
+    factors = sorted(spellings)
+    best = 1.0 if value == 0 else factors[0]
+    for factor in factors:
+        if value != 0 and abs(value) >= factor:
+            best = factor
+    name = spellings.get(best, unit)
+    number = value / best
+    return f"{number:.6g}{'' if name == '1' else ' ' + name}"
 
 
 def _spec(key: str, where: str) -> Spec:
@@ -333,20 +394,80 @@ def _entries(path: Path, doc: dict) -> dict[str, Value]:
     return out
 
 
-def resolve(name_or_path: str | Path, cases_dir: Path | None = None) -> Path:
-    """Find a case file from a name (``afl``) or a path."""
+def search_path(cases_dir: Path | str | None = None) -> tuple[Path, ...]:
+    """Folders searched for case names, first match wins.
+
+    Parameters
+    ----------
+    cases_dir : Path or str, optional
+        Folder given by the user (``--cases-dir``); searched first and must exist.
+
+    Returns
+    -------
+    tuple of Path
+        ``cases_dir``, the folders of ``XTALK_CASES``, ``./cases`` of the working directory (if it
+        exists), the shipped cases; each folder once.
+
+    """
+    folders: list[Path] = []
+    if cases_dir is not None:
+        folder = Path(cases_dir)
+        if not folder.is_dir():
+            raise InputError(f"--cases-dir {cases_dir}: no such folder; expected a folder holding case .toml files.")
+        folders.append(folder)
+    for entry in filter(None, os.environ.get(CASES_ENV, "").split(os.pathsep)):
+        folder = Path(entry)
+        if not folder.is_dir():
+            raise InputError(
+                f"{CASES_ENV}={os.environ[CASES_ENV]}: {entry} is not a folder; expected folders holding case "
+                f".toml files, separated by {os.pathsep!r}."
+            )
+        folders.append(folder)
+    local = Path("cases")
+    if local.is_dir():
+        folders.append(local)
+    folders.append(CASES_DIR)
+    unique: list[Path] = []
+    for folder in folders:
+        if all(folder.resolve() != seen.resolve() for seen in unique):
+            unique.append(folder)
+    return tuple(unique)
+
+
+def _find(name: str, folders: tuple[Path, ...]) -> Path | None:
+    for folder in folders:
+        candidate = folder / f"{name}.toml"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def resolve(name_or_path: str | Path, cases_dir: Path | str | None = None) -> Path:
+    """Find a case file from a name (``afl``, looked up along :func:`search_path`) or a path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        Case name or path to a ``.toml`` file.
+    cases_dir : Path or str, optional
+        Folder searched first for a name.
+
+    """
     text = str(name_or_path)
     path = Path(text)
-    if path.suffix == ".toml" or path.exists() or "/" in text:
+    if path.suffix == ".toml" or "/" in text or os.sep in text:
         if not path.is_file():
             raise InputError(f"--case {text}: no such case file; expected a case name or a path to a .toml file.")
         return path
-    folder = cases_dir or CASES_DIR
-    candidate = folder / f"{text}.toml"
-    if not candidate.is_file():
-        known = sorted(p.stem for p in folder.glob("*.toml"))
-        raise InputError(f"--case {text}: unknown case; expected one of {known} or a path to a .toml file.")
-    return candidate
+    folders = search_path(cases_dir)
+    found = _find(text, folders)
+    if found is None:
+        known = sorted({name for name, *_ in available(cases_dir)})
+        raise InputError(
+            f"--case {text}: unknown case; expected one of {known} or a path to a .toml file "
+            f"(searched {', '.join(map(str, folders))})."
+        )
+    return found
 
 
 def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
@@ -357,7 +478,7 @@ def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
     name_or_path : str or Path
         Case name in the cases folder, or path to a case file.
     cases_dir : Path, optional
-        Folder searched for case names; default is the project's ``cases/``.
+        Folder searched first for case names (see :func:`search_path`).
 
     """
     path = resolve(name_or_path, cases_dir)
@@ -378,9 +499,13 @@ def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
         else:
             candidate = current.parent / (parent if parent.endswith(".toml") else f"{parent}.toml")
             if not candidate.is_file() and "/" not in parent and not parent.endswith(".toml"):
-                candidate = (cases_dir or CASES_DIR) / f"{parent}.toml"  # a shipped case by name
+                # a name: beside the file first (above), then the search path, shipped cases last
+                candidate = _find(parent, search_path(cases_dir)) or candidate
             if not candidate.is_file():
-                raise InputError(f"{current}: extends = {parent!r}, but {candidate} does not exist.")
+                raise InputError(
+                    f"{current}: extends = {parent!r}, but {candidate} does not exist; expected a case name "
+                    f"({', '.join(sorted({n for n, *_ in available(cases_dir)}))}) or a path relative to {current.parent}."
+                )
             current = candidate
     values: dict[str, Value] = {}
     for p, doc in zip(reversed(chain), reversed(docs), strict=True):
@@ -427,14 +552,41 @@ def parse_set(items: list[str] | None) -> dict[str, float | str]:
     return out
 
 
-def available(cases_dir: Path | None = None) -> list[tuple[str, str, str]]:
-    """List (name, title, extends) of the case files in a folder."""
-    folder = cases_dir or CASES_DIR
-    rows = []
-    for path in sorted(folder.glob("*.toml")):
-        doc = _read_toml(path)
-        rows.append((path.stem, str(doc.get("title", "")), str(doc.get("extends", ""))))
-    return rows
+def available(cases_dir: Path | str | None = None) -> list[tuple[str, str, str, Path]]:
+    """The cases found along the search path, first occurrence of each name.
+
+    Parameters
+    ----------
+    cases_dir : Path or str, optional
+        Folder searched first (see :func:`search_path`).
+
+    Returns
+    -------
+    list of (str, str, str, Path)
+        Name, title, the case it extends ("" if none) and its file, sorted by name.
+
+    """
+    rows: dict[str, tuple[str, str, str, Path]] = {}
+    for folder in search_path(cases_dir):
+        for path in sorted(folder.glob("*.toml")):
+            if path.stem not in rows:
+                doc = _read_toml(path)
+                rows[path.stem] = (path.stem, str(doc.get("title", "")), str(doc.get("extends", "")), path)
+    return [rows[name] for name in sorted(rows)]
+
+
+def is_shipped(path: Path) -> bool:
+    """True if ``path`` is a case file of an installed xtalk (not of a source checkout, which is the user's).
+
+    Parameters
+    ----------
+    path : Path
+        A case file.
+
+    """
+    in_package = path.resolve().parent == CASES_DIR.resolve()
+    checkout = (CASES_DIR.parent / "pyproject.toml").is_file()  # editable install: cases/ is the project's own
+    return in_package and not checkout
 
 
 def update_file(path: Path, values: Mapping[str, float], source: str) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -43,16 +44,80 @@ def _load(args: argparse.Namespace):
 
     c = case.load(args.case, args.cases_dir)
     overrides = case.parse_set(args.overrides)
-    return c.with_values(overrides) if overrides else c
+    c = c.with_values(overrides) if overrides else c
+    args.loaded_case = c  # what _emit and _outdir describe: the case as computed, overrides included
+    return c
 
 
-def _outdir(args: argparse.Namespace, name: str) -> Path:
-    return args.out if args.out is not None else REPORTS / name
+def _outdir(args: argparse.Namespace, label: str) -> Path:
+    """The output folder: ``--out``, else ``reports/<label>/`` (the case name plus its overrides)."""
+    out = args.out if args.out is not None else REPORTS / label
+    args.run_dir = out  # where _emit records the case as computed, if the command wrote files there
+    return out
+
+
+def _write_run_case(c, out: Path) -> Path:
+    """Write ``<out>/<label>.toml``: the case as computed, so ``--case`` on that file repeats the run exactly."""
+    from . import case as case_mod
+
+    path = out / f"{c.label}.toml"
+    origin = Path(c.chain[-1])
+    extends = (
+        origin.stem if case_mod.is_shipped(origin) or origin.parent.resolve() == case_mod.CASES_DIR.resolve() else None
+    )
+    if extends is None:
+        extends = os.path.relpath(origin.resolve(), out.resolve())
+    lines = [
+        f"title = {json.dumps(c.heading, ensure_ascii=False)}",
+        f"extends = {json.dumps(extends)}",
+        "",
+    ]
+    sections: dict[str, list[str]] = {}
+    for key, shown in c.overrides:
+        head, _, name = key.rpartition(".")
+        v = c.values[key]
+        number, _, unit = shown.partition(" ")
+        if not isinstance(v.si, str) and float(number) * case_mod.UNITS[v.unit].get(unit, 1.0) != v.si:
+            number, unit = repr(v.si), v.unit  # the rounded display would not repeat the run exactly
+        if isinstance(v.si, str):
+            entry = f'{{ value = {json.dumps(v.si)}, source = "--set on the command line" }}'
+        else:
+            entry = f'{{ value = {number}, unit = {json.dumps(unit or v.unit)}, source = "--set on the command line" }}'
+        sections.setdefault(head, []).append(f"{name} = {entry}")
+    for head, entries in sections.items():
+        lines += [f"[{head}]", *entries, ""]
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text("\n".join(lines), encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def _run_info(args: argparse.Namespace) -> dict | None:
+    """What a JSON output was computed with: xtalk version, case, overrides, effective values [SI]."""
+    from . import __version__
+
+    c = getattr(args, "loaded_case", None)
+    if c is None:
+        return None
+    return {
+        "xtalk_version": __version__,
+        "case": c.name,
+        "case_file": Path(c.chain[-1]).name,
+        "overrides": {key: shown for key, shown in c.overrides},
+        "parameters": {key: v.si for key, v in c.values.items()},
+    }
 
 
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
+    c, out = getattr(args, "loaded_case", None), getattr(args, "run_dir", None)
+    if c is not None and c.overrides and out is not None and data.get("files"):
+        written = str(_write_run_case(c, out))
+        data["files"] = [*data["files"], written]
+        text += f"\nwrote {written} (the case as computed: --case {written} repeats this run)"
     if args.json:
-        print(json.dumps(data, indent=2, default=float))
+        run = data.get("run") or _run_info(args)
+        print(json.dumps({**data, "run": run} if run else data, indent=2, default=float))
     else:
         print(text)
 
@@ -63,10 +128,23 @@ def cmd_cases(args: argparse.Namespace) -> int:
 
     rows = case.available(args.cases_dir)
     if args.json:
-        print(json.dumps({"cases": [{"name": n, "title": t, "extends": e} for n, t, e in rows]}, indent=2))
+        listing = [
+            {
+                "name": n,
+                "title": t,
+                "extends": e,
+                "file": str(p),
+                "shipped": p.parent.resolve() == case.CASES_DIR.resolve(),
+            }
+            for n, t, e, p in rows
+        ]
+        print(
+            json.dumps({"cases": listing, "search_path": [str(f) for f in case.search_path(args.cases_dir)]}, indent=2)
+        )
     else:
-        for n, t, e in rows:
-            print(f"{n:<12} {('extends ' + e) if e else '':<16} {t}")
+        for n, t, e, p in rows:
+            where = "" if p.parent.resolve() == case.CASES_DIR.resolve() else f"  [{p}]"
+            print(f"{n:<12} {('extends ' + e) if e else '':<16} {t}{where}")
     return 0
 
 
@@ -82,7 +160,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     data = summary.info(c)
     f = data["film"]
     lines = [
-        f"case {c.name}: {c.title}",
+        f"case {c.name}: {c.heading}",
         f"inherits: {' -> '.join(c.chain)}",
         f"film: h0 = {f['h0_m'] * 1e6:.1f} um, k = -dW/dh = {f['stiffness_N_per_m']:.4g} N/m per film, "
         f"p_r/p_s = {f['pressure_ratio']:.3f}, W(h0) = {f['load_N']:.4g} N, beta = {f['beta']:.3f}",
@@ -114,7 +192,7 @@ def cmd_bode(args: argparse.Namespace) -> int:
 
     c = _load(args)
     data, arrays = summary.bode(c)
-    out = _outdir(args, c.name)
+    out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
         import numpy as np
@@ -122,16 +200,16 @@ def cmd_bode(args: argparse.Namespace) -> int:
         from . import plots
 
         lin, omega, h = arrays["lin"], arrays["omega"], arrays["response"]
-        files.append(plots.save(plots.bode_figure(lin, omega, h, c.title), out / "bode.png"))
+        files.append(plots.save(plots.bode_figure(lin, omega, h, c.heading), out / "bode.png"))
         amps = {n: np.abs(h[:, lin.output(n), lin.input("e_h")]) * data["drive_V"] for n in data["peaks"]}
         files.append(
             plots.save(
-                plots.paper_figure(omega, amps, arrays["peaks"], c.title, data["drive_V"]), out / "acceleration.png"
+                plots.paper_figure(omega, amps, arrays["peaks"], c.heading, data["drive_V"]), out / "acceleration.png"
             )
         )
     data["files"] = [str(f) for f in files]
     text = [
-        f"case {c.name}: {c.title}",
+        f"case {c.name}: {c.heading}",
         f"drive e_d = {data['drive_V']:g} V (sine), band {data['band_hz'][0]:g}-{data['band_hz'][1]:g} Hz",
         *_peak_lines(data),
     ]
@@ -146,12 +224,12 @@ def cmd_crosstalk(args: argparse.Namespace) -> int:
 
     c = _load(args)
     data, arrays = summary.crosstalk_summary(c)
-    out = _outdir(args, c.name)
+    out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
         from . import plots
 
-        files.append(plots.save(plots.crosstalk_figure(arrays["results"], c.title), out / "crosstalk.png"))
+        files.append(plots.save(plots.crosstalk_figure(arrays["results"], c.heading), out / "crosstalk.png"))
     data["files"] = [str(f) for f in files]
     v = data["vertical_drive"]
     text = [
@@ -176,7 +254,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
     c = _load(args)
     data, arrays = summary.modes_summary(c)
-    out = _outdir(args, c.name)
+    out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
         from . import frequency, plots
@@ -189,9 +267,9 @@ def cmd_modes(args: argparse.Namespace) -> int:
             f"forced, e_h at {p.freq_hz:.1f} Hz\n({name} peak)": frequency.deflection(lin, p.omega)[: plant.n_dof]
             for name, p in pk.items()
         }
-        files.append(plots.save(plots.modes_figure(plant, band, defl, c.title), out / "modes.png"))
+        files.append(plots.save(plots.modes_figure(plant, band, defl, c.heading), out / "modes.png"))
     data["files"] = [str(f) for f in files]
-    lines = [f"case {c.name}: {c.title}", f"{'f [Hz]':>9} {'zeta':>8}  {'dominant':<11} energy shares"]
+    lines = [f"case {c.name}: {c.heading}", f"{'f [Hz]':>9} {'zeta':>8}  {'dominant':<11} energy shares"]
     for m in data["modes"]:
         shares = ", ".join(f"{k} {v:.2f}" for k, v in sorted(m["energy"].items(), key=lambda kv: -kv[1]) if v > 0.02)
         lines.append(f"{m['freq_hz']:>9.2f} {m['damping_ratio']:>8.4f}  {m['dominant']:<11} {shares}")
@@ -268,10 +346,16 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     """Fit the free parameters to the paper and optionally store them."""
     from . import calibrate, case
 
+    path = case.resolve("basic", args.cases_dir) if args.write else None
+    if path is not None and case.is_shipped(path):  # checked before the fit, which takes seconds
+        raise InputError(
+            f"xtalk calibrate --write: {path} is the basic case of the installed package, not a file of yours; "
+            "copy it into a folder of your own and pass that folder with --cases-dir (or run from a source "
+            "checkout, whose cases/ is the project's)."
+        )
     result = calibrate.calibrate(args.cases_dir)
     data = {"values": result.values, "rows": result.rows, "cost": result.cost, "nfev": result.nfev, "written": None}
-    if args.write:
-        path = case.resolve("basic", args.cases_dir)
+    if path is not None:
         case.update_file(path, result.values, calibrate.SOURCE)
         data["written"] = str(path)
     lines = ["fitted values (SI):"] + [f"  {k:<34} {v:.6g}" for k, v in result.values.items()]
@@ -335,11 +419,13 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     from . import diagnose, plots
 
     c = _load(args)
-    target = diagnose.load_target(args.measured, args.row)
+    from .paper import measured_path
+
+    target = diagnose.load_target(measured_path(args.measured), args.row)
     ids = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None
     progress = None if args.json else (lambda text: print(f"  {text}", file=sys.stderr, flush=True))
     result = diagnose.diagnose(c, target, ids, progress=progress)
-    out = args.out if args.out is not None else REPORTS / c.name / "diagnosis"
+    out = args.out if args.out is not None else _outdir(args, c.label) / "diagnosis"
     out.mkdir(parents=True, exist_ok=True)
     case_path = out / f"{c.name}_diagnosed.toml"
     text = diagnose.updated_case_text(result, c.chain[-1], case_path)
@@ -347,10 +433,11 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(case_path)
     fig = plots.save(
-        plots.diagnosis_figure(diagnose.overlay(result), f"{c.title}: diagnosis against {target.source}"),
+        plots.diagnosis_figure(diagnose.overlay(result), f"{c.heading}: diagnosis against {target.source}"),
         out / "diagnosis_overlay.png",
     )
     data = diagnose.summary(result, str(case_path))
+    data["run"] = _run_info(args)
     data["files"] = [str(case_path), str(fig)]
     summary_path = out / "diagnosis.json"
     tmp = summary_path.with_name(f".{summary_path.name}.tmp")
@@ -385,7 +472,10 @@ def _progress(message: str) -> None:
 def cmd_report(args: argparse.Namespace) -> int:
     """HTML and PDF report of a case, or the reproduction of the paper."""
     from . import report
+    from .paper import measured_path
 
+    if args.measured is not None:
+        args.measured = measured_path(args.measured)
     if args.paper:
         if args.overrides or args.case != "basic":
             raise InputError(
@@ -422,7 +512,7 @@ def cmd_export(args: argparse.Namespace) -> int:
             )
         fmt = suffix
     c = _load(args)
-    out = args.out if args.out is not None else REPORTS / c.name / f"{c.name}.{fmt}"
+    out = args.out if args.out is not None else _outdir(args, c.label) / f"{c.label}.{fmt}"
     path = export.export(c, fmt, out)
     _emit(args, {"case": c.name, "format": fmt, "file": str(path)}, f"wrote {path}")
     return 0
@@ -479,7 +569,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     data = result.to_dict()
-    out = _outdir(args, c.name)
+    out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
         from . import model, plots
@@ -490,7 +580,7 @@ def cmd_check(args: argparse.Namespace) -> int:
             plant = model.assemble(c)
             point = result.at(result.spot.freq_hz, result.spot.level)
             history = timedomain.time_history(result, plant, point)
-            files.append(plots.save(plots.check_time_figure(history, c.title), out / "check_time.png"))
+            files.append(plots.save(plots.check_time_figure(history, c.heading), out / "check_time.png"))
     data["files"] = [str(f) for f in files]
     h0 = result.h0
     lines = [
@@ -656,6 +746,14 @@ class _ChunkStore:
 
         self._write(self.folder / f"chunk_{index:06d}.npz", writer=write)
 
+    def discard(self) -> None:
+        """Remove the folder once the study's outputs are written (chunks are kept only for resuming)."""
+        for path in self.folder.glob("*"):
+            if path.name == "manifest.json" or path.name.startswith(("chunk_", ".chunk_")):
+                path.unlink()
+        if not any(self.folder.iterdir()):
+            self.folder.rmdir()
+
 
 def _write_csv(frame, path: Path) -> Path:
     import os
@@ -693,7 +791,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise InputError(f"--objective {args.objective!r}: unknown metric; expected one of {list(sweep.METRICS)}.")
     if args.chunk is not None and args.chunk < 1:
         raise InputError(f"--chunk {args.chunk}: expected a positive number of points per chunk.")
-    out = _outdir(args, c.name)
+    out = _outdir(args, c.label)
     chunk = args.chunk or sweep.chunk_size(c)
     from . import __version__
 
@@ -720,8 +818,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if not args.no_plots:
         from . import plots
 
-        files.append(plots.save(plots.sweep_figure(result, best, marks, c.title), out / "sweep_maps.png"))
-        files.append(plots.save(plots.design_figure(result, best, marks, c.title), out / "sweep_design.png"))
+        files.append(plots.save(plots.sweep_figure(result, best, marks, c.heading), out / "sweep_maps.png"))
+        files.append(plots.save(plots.design_figure(result, best, marks, c.heading), out / "sweep_design.png"))
     unit = case.SCHEMA[along].unit
     nom = best.nominal
     data = {
@@ -774,6 +872,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"h_peak {row['h_peak_mps2']:.4g} m/s^2 at {row['h_peak_hz']:.2f} Hz"
         )
     text += [f"wrote {f}" for f in files]
+    store.discard()  # the outputs above are complete: nothing to resume
     _emit(args, data, "\n".join(text))
     return 0
 
@@ -794,7 +893,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise InputError(f"--chunk {args.chunk}: expected a positive number of samples per chunk.")
     sweep.draw(c, dists, args.samples, args.seed)  # every check before any work
     sweep.check_scheduler(args.scheduler)
-    out = _outdir(args, c.name)
+    out = _outdir(args, c.label)
     chunk = args.chunk or sweep.chunk_size(c)
     from . import __version__
 
@@ -829,7 +928,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         from . import plots
 
         files.append(
-            plots.save(plots.montecarlo_figure(result, c.title, c["analysis.crosstalk_limit"]), out / "montecarlo.png")
+            plots.save(
+                plots.montecarlo_figure(result, c.heading, c["analysis.crosstalk_limit"]), out / "montecarlo.png"
+            )
         )
     stats = {}
     for name, values in result.metrics.items():
@@ -877,6 +978,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         ranked = sorted(by_key.items(), key=lambda kv: -kv[1][0])
         text.append(f"spread of {metric} driven by: " + ", ".join(f"{k} S1={s:.2f}±{e:.2f}" for k, (s, e) in ranked))
     text += [f"wrote {f}" for f in files]
+    store.discard()  # the outputs above are complete: nothing to resume
     _emit(args, data, "\n".join(text))
     return 0
 
@@ -903,6 +1005,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="xtalk",
         description="Cross-talk analysis of two-axis electro-dynamic shake tables on hydrostatic oil bearings.",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"xtalk {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("cases", help="list the case files")
     p.add_argument("--json", action="store_true")
@@ -926,7 +1031,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_effects)
     p = sub.add_parser("diagnose", help="find where model and measurement disagree, name the missing effect, fit it")
     _common(p)
-    p.add_argument("--measured", type=Path, required=True, help="measured FRF (.csv, .uff/.unv) or peak table (.csv)")
+    p.add_argument(
+        "--measured",
+        required=True,
+        help="measured FRF (.csv, .uff/.unv) or peak table (.csv), or a shipped data set: paper:tsukui2010",
+    )
     p.add_argument(
         "--effects", default=None, help="comma-separated effect ids to consider (default: the whole library)"
     )
@@ -998,7 +1107,10 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("--paper", action="store_true", help="report the basic, AFL and OFT cases against Tables 2-3")
     p.add_argument(
-        "--measured", type=Path, default=None, metavar="FILE", help="measurement to diagnose (needs xtalk.diagnose)"
+        "--measured",
+        default=None,
+        metavar="FILE",
+        help="measurement to diagnose: a file or a shipped data set (paper:tsukui2010)",
     )
     p.set_defaults(func=cmd_report)
     p = sub.add_parser("export", help="linear model as .mat (MATLAB) or .npz (Rattlesnake), or its FRF as .csv")

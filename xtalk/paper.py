@@ -13,7 +13,11 @@ from pathlib import Path
 from .case import CASES_DIR
 from .errors import InputError
 
-TABLES_FILE = CASES_DIR / "measured" / "tsukui2010_tables.csv"
+#: Published measured data shipped with xtalk (package data beside the cases).
+MEASURED_DIR = CASES_DIR / "measured"
+TABLES_FILE = MEASURED_DIR / "tsukui2010_tables.csv"
+#: Prefix that names a shipped data set instead of a path: ``paper:tsukui2010``.
+SHIPPED_PREFIX = "paper:"
 _COLUMNS = ("row", "case", "input", "channel", "freq_hz", "accel_mps2", "drive_V")
 
 
@@ -47,6 +51,30 @@ class PeakRow:
     freq_hz: float
     accel_mps2: float
     drive_v: float
+
+
+def measured_path(text: str | Path, option: str = "--measured") -> Path:
+    """The file a ``--measured`` value names: ``paper:NAME`` is a shipped data set, anything else a path.
+
+    Parameters
+    ----------
+    text : str or Path
+        ``paper:NAME`` (NAME: a file stem in the shipped ``measured/`` folder, ``_tables`` optional,
+        e.g. ``paper:tsukui2010``) or a path.
+    option : str
+        Option name for messages.
+
+    """
+    text = str(text)
+    if not text.startswith(SHIPPED_PREFIX):
+        return Path(text)
+    name = text[len(SHIPPED_PREFIX) :]
+    shipped = {p.stem: p for p in sorted(MEASURED_DIR.glob("*.*")) if p.suffix.lower() in (".csv", ".uff", ".unv")}
+    for stem in (name, f"{name}_tables"):
+        if stem in shipped:
+            return shipped[stem]
+    names = sorted(SHIPPED_PREFIX + s.removesuffix("_tables") for s in shipped)
+    raise InputError(f"{option} {text}: no shipped data set {name!r}; expected one of {names} or a file path.")
 
 
 def peak_table(path: Path = TABLES_FILE) -> list[PeakRow]:

@@ -204,7 +204,7 @@ def case_section(inp: Inputs) -> Section:
     return Section(
         "Case and inheritance",
         (
-            Text(f"Case {c.name}: {c.title}."),
+            Text(f"Case {c.name}: {c.heading}."),
             Text(f"Inherits: {' -> '.join(Path(p).stem for p in c.chain)} (later files override earlier ones)."),
             Table(("level", "file", "values set"), tuple(rows), "Case files, from the most basic ancestor"),
         ),
@@ -272,9 +272,9 @@ def bode_section(inp: Inputs) -> Section:
                 "(the numbers of `xtalk bode --json`)."
             ),
             Table(("channel", "drive", "peak [Hz]", "peak [m/s²]"), rows, "Peaks at the drive level"),
-            figure(plots.bode_figure(lin, omega, h, c.title), "Bode plots of both sensors for both drive inputs"),
+            figure(plots.bode_figure(lin, omega, h, c.heading), "Bode plots of both sensors for both drive inputs"),
             figure(
-                plots.paper_figure(omega, _amplitudes(data, arrays), arrays["peaks"], c.title, data["drive_V"]),
+                plots.paper_figure(omega, _amplitudes(data, arrays), arrays["peaks"], c.heading, data["drive_V"]),
                 "Acceleration amplitude at the drive level under horizontal drive (paper Fig. 10/12/14 style)",
             ),
         ),
@@ -310,7 +310,7 @@ def crosstalk_section(inp: Inputs) -> Section:
                 "0.45 is MIL-STD-810's figure)."
             ),
             Table(("drive", "ratio", "worst", "at [Hz]", "limit", "above the limit"), tuple(rows)),
-            figure(plots.crosstalk_figure(arrays["results"], c.title), "Cross-talk transfer function and ratio"),
+            figure(plots.crosstalk_figure(arrays["results"], c.heading), "Cross-talk transfer function and ratio"),
         ),
     )
 
@@ -323,7 +323,7 @@ def _mode_figure(c: Case, arrays: dict):
         f"forced, e_h at {p.freq_hz:.1f} Hz\n({name} peak)": frequency.deflection(lin, p.omega)[: plant.n_dof]
         for name, p in frequency.case_peaks(c).items()
     }
-    return plots.modes_figure(plant, band, defl, c.title)
+    return plots.modes_figure(plant, band, defl, c.heading)
 
 
 def modes_section(inp: Inputs) -> Section:
@@ -436,7 +436,7 @@ def _diagnosis_blocks(case: Case, target) -> tuple[Block, ...]:
     blocks += [Text(f"Remains: {line}") for line in r.remaining]
     blocks.append(
         figure(
-            plots.diagnosis_figure(diagnose.overlay(r), f"{case.title}: measured, original, updated"),
+            plots.diagnosis_figure(diagnose.overlay(r), f"{case.heading}: measured, original, updated"),
             "Measured, original model (dashed) and updated model",
         )
     )
@@ -508,7 +508,7 @@ def comparison_rows(comp: Mapping[str, Mapping[str, Mapping[str, float]]]) -> tu
 def paper_cases_section(inp: Inputs) -> Section:
     """The three cases of the paper's Table 1 and what each changes."""
     rows = tuple(
-        (PAPER_LABELS.get(n, n), c.title, " -> ".join(Path(p).stem for p in c.chain)) for n, c in inp.cases.items()
+        (PAPER_LABELS.get(n, n), c.heading, " -> ".join(Path(p).stem for p in c.chain)) for n, c in inp.cases.items()
     )
     return Section(
         "The paper's cases",
@@ -570,7 +570,7 @@ def paper_figures_section(inp: Inputs) -> Section:
         data, arrays = summary.bode(c)
         measured = {ch: (r.freq_hz, r.accel_mps2) for ch, r in rows[name].items()}
         fig = plots.paper_figure(
-            arrays["omega"], _amplitudes(data, arrays), arrays["peaks"], c.title, data["drive_V"], measured
+            arrays["omega"], _amplitudes(data, arrays), arrays["peaks"], c.heading, data["drive_V"], measured
         )
         figs.append(figure(fig, f"{PAPER_LABELS.get(name, name)}: xtalk (lines) and paper peaks (triangles)"))
     return Section("Acceleration vs frequency (Fig. 10/12/14)", (FigureRow(tuple(figs)),))
@@ -636,7 +636,7 @@ def case_report(case: Case, measured: Path | None = None, progress: Progress | N
     """
     _check_measured(measured)
     inp = Inputs(MappingProxyType({case.name: case}), measured)
-    return _build(case.name, f"xtalk report — case {case.name}: {case.title}", inp, CASE_SECTIONS, progress, {})
+    return _build(case.label, f"xtalk report — case {case.name}: {case.heading}", inp, CASE_SECTIONS, progress, {})
 
 
 def paper_report(

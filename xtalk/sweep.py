@@ -632,12 +632,12 @@ def chunk_size(base: Case, budget: int = CHUNK_BYTES) -> int:
 
 
 def _state(base: Case) -> tuple:  # Case holds a MappingProxyType, which does not pickle
-    return (base.name, base.title, base.chain, dict(base.values))
+    return (base.name, base.title, base.chain, dict(base.values), base.overrides)
 
 
 def _case(state: tuple) -> Case:
-    name, title, chain, values = state
-    return Case(name, title, chain, MappingProxyType(values))
+    name, title, chain, values, overrides = state
+    return Case(name, title, chain, MappingProxyType(values), overrides)
 
 
 @dataclass(frozen=True)
@@ -709,7 +709,16 @@ def _task(payload: tuple) -> dict[str, Any]:
 
 def check_scheduler(scheduler: Any) -> None:
     """Raise InputError unless ``scheduler`` is None, ``"local"``, a Dask address or a ``distributed.Client``."""
-    if scheduler is None or scheduler == "local" or not isinstance(scheduler, str):
+    if scheduler is None:
+        return
+    try:
+        import distributed  # noqa: F401  (only to see that the optional dependency is there)
+    except ImportError:
+        raise InputError(
+            f"--scheduler {scheduler}: running on a Dask cluster needs the optional dependency Dask "
+            "(`pip install 'xtalk[cluster]'`); without --scheduler the study runs in this process."
+        ) from None
+    if scheduler == "local" or not isinstance(scheduler, str):
         return
     if not re.match(r"^(tcp|tls|inproc|ucx)://\S+$", scheduler):
         raise InputError(

@@ -1060,7 +1060,7 @@ def check(
         sc = _spot(model, max(candidates, key=lambda p: p.max_error), periods=3)
     return Check(
         case.name,
-        case.title,
+        case.heading,
         drive_input,
         e_d,
         plant.h0,

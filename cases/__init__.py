@@ -1,0 +1,1 @@
+"""The case files shipped with xtalk (package data ``xtalk.cases``; see docs/architecture.md)."""
