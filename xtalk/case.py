@@ -264,7 +264,15 @@ def _read_toml(path: Path) -> dict:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise InputError(f"{path}: case file not found.") from None
-    except tomllib.TOMLDecodeError as exc:
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder; expected a case file (.toml).") from None
+    except PermissionError:
+        raise InputError(f"{path}: cannot be read (permission denied); expected a readable case file.") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(
+            f"{path}: byte {exc.start} is not UTF-8 text; expected a TOML case file saved as UTF-8."
+        ) from None
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: e.g. an integer of > 4300 digits
         raise InputError(
             f'{path}: not valid TOML ({exc}); expected key = {{value = ..., unit = "...", source = "..."}} lines.'
         ) from None
@@ -316,6 +324,10 @@ def _entries(path: Path, doc: dict) -> dict[str, Value]:
                 given = str(raw)
             else:
                 unit = entry.get("unit")
+                if unit is not None and not isinstance(unit, str):
+                    raise InputError(
+                        f'{path}: {key} has unit {unit!r}; expected a string such as unit = "{spec.unit}".'
+                    )
                 if unit is None:
                     raise InputError(
                         f'{path}: {key} has no unit; expected unit = "{spec.unit}" (or one of {sorted(UNITS[spec.unit])}).'
@@ -327,10 +339,20 @@ def _entries(path: Path, doc: dict) -> dict[str, Value]:
                     )
                 if isinstance(raw, bool) or not isinstance(raw, (int, float)):
                     raise InputError(f"{path}: {key} value {raw!r} is not a number; expected a number in [{unit}].")
-                si = _check(key, spec, float(raw) * factors[unit], str(path))
+                si = _check(key, spec, _float(path, key, raw) * factors[unit], str(path))
                 given = f"{raw} {unit}"
             out[key] = Value(si, spec.unit, str(entry["source"]), str(path), given)
     return out
+
+
+def _float(path: Path, key: str, raw: float) -> float:
+    try:
+        return float(raw)
+    except OverflowError:  # TOML integers are unbounded; a float is not
+        raise InputError(
+            f"{path}: {key} value has about {int(raw.bit_length() * 0.30103) + 1} digits, too large for a number; "
+            "expected a value below 1e308."
+        ) from None
 
 
 def resolve(name_or_path: str | Path, cases_dir: Path | None = None) -> Path:
@@ -398,11 +420,26 @@ def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
     return Case(path.stem, title, tuple(str(p) for p in reversed(chain)), MappingProxyType(values))
 
 
-def parse_set(items: list[str] | None) -> dict[str, float | str]:
+def _example(key: str, spec: Spec, base: Case | None) -> str:
+    """A plausible ``--set`` value for a key: the case's own value as written, else the key's default."""
+    if base is not None and key in base.values:
+        given = base.values[key].given.split()
+        if len(given) == 2 and given[1] not in ("1", "") and given[1] in UNITS.get(spec.unit, {}):
+            return f"{given[0]}{given[1]}"
+        if given:
+            return given[0]
+    if spec.default is not None:
+        return f"{spec.default:g}" if isinstance(spec.default, float) else str(spec.default)
+    return f"<number in {spec.unit}, or with one of the units {sorted(u for u in UNITS[spec.unit] if u)}>"
+
+
+def parse_set(items: list[str] | None, base: Case | None = None) -> dict[str, float | str]:
     """Parse ``--set dotted.name=value`` options.
 
     The value is in the key's SI unit or carries one of its accepted units
-    (``bearing.h0=60e-6`` or ``bearing.h0=60um``).
+    (``bearing.h0=60e-6`` or ``bearing.h0=60um``). A key given twice is an error (it would
+    otherwise silently be the last one). ``base`` (the case being overridden) supplies the example
+    in the hint of a malformed value: its own value as written, e.g. ``bearing.h0=45.0um``.
     """
     out: dict[str, float | str] = {}
     for item in items or []:
@@ -411,17 +448,23 @@ def parse_set(items: list[str] | None) -> dict[str, float | str]:
         key, _, text = item.partition("=")
         key = key.strip()
         spec = _spec(key, f"--set {item!r}")
+        if key in out:
+            raise InputError(f"--set {item!r}: {key} is given more than once; expected each key once per run.")
         if spec.check == "choice":
             out[key] = text.strip()
             continue
         match = _NUMBER.match(text)
         if not match:
-            raise InputError(f"--set {item!r}: {text!r} is not a number; expected e.g. {key}=1.5 (in [{spec.unit}]).")
+            raise InputError(
+                f"--set {item!r}: {text!r} is not a number; expected a number in [{spec.unit}] or with a unit, "
+                f"e.g. --set {key}={_example(key, spec, base)}."
+            )
         number, unit = float(match.group(1)), (match.group(4) or "").strip()
         factors = UNITS[spec.unit]
         if unit and unit not in factors:
             raise InputError(
-                f"--set {item!r}: unit {unit!r} is not one of {sorted(k for k in factors if k)} for {key}."
+                f"--set {item!r}: unit {unit!r} is not one of {sorted(k for k in factors if k)} for {key}; "
+                f"e.g. --set {key}={_example(key, spec, base)}."
             )
         out[key] = number * factors.get(unit, 1.0)
     return out

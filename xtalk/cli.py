@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -36,14 +38,67 @@ def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
     )
     if out:
         p.add_argument("--out", type=Path, default=None, help="output folder (default: reports/<case>/)")
+    p.add_argument(
+        "--force-large",
+        action="store_true",
+        help="run even if the size estimate (memory, time) exceeds half the available memory or an hour",
+    )
 
 
 def _load(args: argparse.Namespace):
-    from . import case
+    from . import budget, case, validate
 
     c = case.load(args.case, args.cases_dir)
-    overrides = case.parse_set(args.overrides)
-    return c.with_values(overrides) if overrides else c
+    overrides = case.parse_set(args.overrides, c)
+    c = c.with_values(overrides) if overrides else c
+    validate.require_finite_model(c)
+    budget.check_grid(c, force=getattr(args, "force_large", False))
+    return c
+
+
+def _seed(seed: int) -> None:
+    if seed < 0:
+        raise InputError(f"--seed {seed}: expected a non-negative integer (numpy's default_rng seed), e.g. --seed 0.")
+
+
+def _path_error(option: str, path: Path, exc: OSError) -> InputError:
+    return InputError(f"{option} {path}: {exc.strerror or exc}; expected a usable path (each name under 255 bytes).")
+
+
+def _existing_ancestor(option: str, path: Path) -> Path:
+    """The nearest folder above ``path`` (or ``path`` itself) that exists, checked to be writable."""
+    probe = path
+    while True:
+        try:
+            if probe.exists():
+                break
+        except OSError as exc:  # ENAMETOOLONG and the like
+            raise _path_error(option, path, exc) from None
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe != path and not probe.is_dir():
+        raise InputError(f"{option} {path}: {probe} is a file, not a folder; expected a path under a folder.")
+    folder = probe if probe.is_dir() else probe.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(
+            f"{option} {path}: cannot write into {folder} (permission denied); expected a writable folder."
+        )
+    return probe
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse an output path that cannot be written before anything is computed (nothing is lost)."""
+    files = [(f"--{o}", getattr(args, o)) for o in ("csv", "uff") if getattr(args, o, None) is not None]
+    out = getattr(args, "out", None)
+    if out is not None and args.command == "export":
+        files.append(("--out", out))
+    elif out is not None:
+        if _existing_ancestor("--out", out) == out and not out.is_dir():
+            raise InputError(f"--out {out}: is an existing file; expected a folder (created if missing).")
+    for option, path in files:
+        if _existing_ancestor(option, path) == path and path.is_dir():
+            raise InputError(f"{option} {path}: is a folder; expected a file name.")
 
 
 def _outdir(args: argparse.Namespace, name: str) -> Path:
@@ -206,12 +261,13 @@ def cmd_frf(args: argparse.Namespace) -> int:
     """Write the model's FRF as a synthetic measurement (CSV or UFF 58), optionally with seeded noise."""
     import numpy as np
 
-    from . import measurement, model
+    from . import budget, measurement, model
 
     if args.magphase and args.csv is None:
         raise InputError("--magphase applies to --csv only; UFF 58 stores complex data.")
     if args.binary and args.uff is None:
         raise InputError("--binary applies to --uff only (binary UFF 58b).")
+    _seed(args.seed)
     c = _load(args)
     if not (np.isfinite(args.noise) and args.noise >= 0):
         raise InputError(f"--noise {args.noise:g}: expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
@@ -232,6 +288,8 @@ def cmd_frf(args: argparse.Namespace) -> int:
             raise InputError(f"--fmax {fmax:g}: expected a frequency in Hz above --fmin ({fmin:g} Hz).")
         if points < 2:
             raise InputError(f"--points {points}: expected an integer of at least 2.")
+        if args.points is not None:
+            budget.check_frequencies("--points", points, args.force_large)
         channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
         omega = 2 * np.pi * np.linspace(fmin, fmax, points)
     name = c.name + (f" (--set {' '.join(args.overrides)})" if args.overrides else "")
@@ -332,9 +390,10 @@ def cmd_effects(args: argparse.Namespace) -> int:
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
     """Compare with a measurement, name the missing effects, write the updated case."""
-    from . import diagnose, plots
+    from . import budget, diagnose, plots
 
     c = _load(args)
+    budget.check_grid(c, args.force_large, evaluations=budget.DIAGNOSIS_EVALUATIONS)
     target = diagnose.load_target(args.measured, args.row)
     ids = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None
     progress = None if args.json else (lambda text: print(f"  {text}", file=sys.stderr, flush=True))
@@ -448,13 +507,20 @@ def cmd_check(args: argparse.Namespace) -> int:
     """Nonlinear check: steady-state sine response of the full Eq. (2) films against the linear model."""
     import numpy as np
 
-    from . import timedomain
+    from . import budget, timedomain
 
     c = _load(args)
+    band = (c["analysis.fmin"], c["analysis.fmax"])
     if args.freqs is not None:
         if args.fmin is not None or args.fmax is not None or args.points is not None:
             raise InputError("check: give either --freqs or --fmin/--fmax/--points, not both.")
         freqs = _numbers("--freqs", args.freqs)
+        outside = [f for f in freqs if not band[0] <= f <= band[1]]
+        if outside:
+            raise InputError(
+                f"--freqs: {', '.join(f'{f:g}' for f in outside)} Hz outside the analysis band {band[0]:g}-{band[1]:g} Hz; "
+                "expected frequencies in the band (widen it with --set analysis.fmin=... / analysis.fmax=...)."
+            )
     else:
         fmin = c["analysis.fmin"] if args.fmin is None else args.fmin
         fmax = c["analysis.fmax"] if args.fmax is None else args.fmax
@@ -464,8 +530,19 @@ def cmd_check(args: argparse.Namespace) -> int:
                 f"check: expected 0 < --fmin < --fmax and --points >= 1, got fmin={fmin:g} Hz, fmax={fmax:g} Hz, "
                 f"points={points}."
             )
+        if not (band[0] <= fmin and fmax <= band[1]):
+            raise InputError(
+                f"check: --fmin/--fmax {fmin:g}-{fmax:g} Hz reach outside the analysis band {band[0]:g}-{band[1]:g} Hz; "
+                "expected a range in the band (widen it with --set analysis.fmin=... / analysis.fmax=...)."
+            )
+        budget.check_points(
+            f"check --points {points}", points * len(_numbers("--levels", args.levels)), args.force_large
+        )
         freqs = list(np.linspace(fmin, fmax, points)) if points > 1 else [fmin]
     levels = _numbers("--levels", args.levels)
+    budget.check_points(
+        f"check: {len(freqs)} frequencies x {len(set(levels))} levels", len(freqs) * len(set(levels)), args.force_large
+    )
     spot_at = None
     if args.at is not None:
         at = _numbers("--at", args.at)
@@ -677,12 +754,22 @@ def _progress_enabled(args: argparse.Namespace) -> bool:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Batched parameter map: peaks, cross-axis ratio and natural frequencies on a 1-3 axis grid."""
-    from . import case, sweep
+    import math
+
+    from . import budget, case, sweep
 
     c = _load(args)
     if not args.param:
         raise InputError("xtalk sweep: no --param given; expected one to three --param dotted.name=start:stop:n.")
-    axes = [sweep.parse_axis(t) for t in args.param]
+    axes = [sweep.parse_axis(t, force=args.force_large) for t in args.param]
+    n = math.prod(a.values.size for a in axes)
+    budget.check_study(
+        f"--param {' '.join(args.param)} ({n:g} points)",
+        n,
+        len(sweep.METRICS) + len(axes),
+        c["analysis.points"],
+        args.force_large,
+    )
     sweep.prepare_sweep(c, axes)  # every check before any work
     names = [a.name for a in axes]
     along = args.design or ("geometry.force_height" if "geometry.force_height" in names else names[0])
@@ -782,8 +869,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Tolerance Monte Carlo: distributions, percentile bands and variance-based sensitivity."""
     import numpy as np
 
-    from . import sweep
+    from . import budget, sweep
 
+    _seed(args.seed)
     c = _load(args)
     if not args.vary:
         raise InputError("xtalk montecarlo: no --vary given; expected --vary dotted.name=normal:MEAN:STD (repeatable).")
@@ -792,6 +880,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise InputError(f"--samples {args.samples}: expected a positive number of samples.")
     if args.chunk is not None and args.chunk < 1:
         raise InputError(f"--chunk {args.chunk}: expected a positive number of samples per chunk.")
+    budget.check_study(
+        f"--samples {args.samples}",
+        args.samples,
+        len(sweep.METRICS) + len(dists),
+        c["analysis.points"],
+        args.force_large,
+    )
     sweep.draw(c, dists, args.samples, args.seed)  # every check before any work
     sweep.check_scheduler(args.scheduler)
     out = _outdir(args, c.name)
@@ -1030,18 +1125,45 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: OSError numbers that mean the user's path cannot be used (bad input, exit 2), not a failure of ours.
+_PATH_ERRNOS = frozenset(
+    {errno.ENAMETOOLONG, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOTDIR, errno.EISDIR, errno.ENOENT, errno.ELOOP}
+)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 ok, 2 bad input, 1 failure while writing)."""
+    """Run the CLI and return its exit code.
+
+    Exit codes: 0 success; 2 bad input (a case file, measurement, option, size or path; one paragraph
+    on stderr naming it and the expected form); 130 interrupted (Ctrl-C; finished chunks of a sweep or
+    Monte Carlo are kept for resuming, files are written atomically so none is left half-written);
+    1 an internal failure on valid input (please report it) or a failed write (disk full).
+    """
     try:
         args = build_parser().parse_args(argv)
+        _check_outputs(args)
         return args.func(args)
     except InputError as exc:
         print(f"xtalk: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(
+            "xtalk: interrupted; files already written are complete (atomic writes), finished chunks of a sweep or "
+            "Monte Carlo are kept; run the same command again to resume.",
+            file=sys.stderr,
+        )
+        return 130
+    except MemoryError:
+        print(
+            "xtalk: error: out of memory; expected a smaller size: --points, analysis.points (--set analysis.points=N), "
+            "--param ...:N, --samples, or check --points/--freqs/--levels.",
+            file=sys.stderr,
+        )
+        return 2
     except BrokenPipeError:  # output piped into `head` and the like: not an error of ours
         return 0
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        # a computation that failed on valid input: say what, without a traceback
+        # a computation that failed on input that passed every check: an internal failure
         print(
             f"xtalk: error: the computation failed ({type(exc).__name__}: {exc}). The inputs passed validation; "
             "please report this with the command line and case file.",
@@ -1049,9 +1171,17 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 1
     except OSError as exc:
+        if exc.errno in _PATH_ERRNOS:
+            print(
+                f"xtalk: error: cannot use the path {exc.filename or ''}: {exc.strerror or exc}; expected an existing, "
+                "readable input or a writable output path (each name under 255 bytes), given with --case, "
+                "--measured or --out.",
+                file=sys.stderr,
+            )
+            return 2
         print(
             f"xtalk: error: could not read or write {exc.filename or ''}: {exc.strerror or exc}. "
-            "Check the path given with --out or --case.",
+            "Check the free space and the path given with --out or --case.",
             file=sys.stderr,
         )
         return 1

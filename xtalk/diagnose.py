@@ -124,6 +124,12 @@ def target_from_frf(meas: Any) -> Target:
     if meas.coherence is not None:  # low-coherence points carry little information
         coh = np.asarray(meas.coherence)
         weight = np.where(coh >= 0.5, weight * np.sqrt(np.clip(coh, 0.5, 1.0)), 0.0)
+        lost = [f"{o}/{i}" for j, (o, i) in enumerate(meas.channels) if not np.any(weight[:, j] > 0)]
+        if lost:  # the fit would silently ignore these channels
+            raise InputError(
+                f"{meas.source}: channel(s) {', '.join(lost)} have coherence below 0.5 at every frequency, so the "
+                "diagnosis could use none of their points; expected coherence >= 0.5 somewhere, or leave them out."
+            )
     empty = np.zeros(0)
     return Target(
         "frf",
@@ -183,7 +189,7 @@ def load_target(path: Path, row: str | None = None) -> Target:
     if path.suffix.lower() == ".csv":
         lines = [
             ln
-            for ln in path.read_text(encoding="utf-8", errors="replace").splitlines()
+            for ln in path.read_text(encoding="utf-8-sig", errors="replace").splitlines()
             if ln.strip() and not ln.startswith("#")
         ]
         head = lines[0].lstrip("\ufeff") if lines else ""
@@ -199,6 +205,20 @@ def load_target(path: Path, row: str | None = None) -> Target:
             raise InputError(f"--row {row!r}: no such row in {path}; expected one of {sorted({r.row for r in rows})}.")
         return target_from_peaks(chosen, str(path))
     return target_from_frf(measurement.load(path))
+
+
+def check_band(case: Case, target: Target) -> None:
+    """Refuse measured peaks outside the case's analysis band, where the model's peaks are not searched."""
+    if target.kind != "peaks":
+        return
+    lo, hi = case["analysis.fmin"], case["analysis.fmax"]
+    out = [(f"{o}/{i}", f) for (o, i), f in zip(target.channels, target.peak_freq_hz, strict=True) if not lo <= f <= hi]
+    if out:
+        listed = ", ".join(f"{name} at {f:g} Hz" for name, f in out)
+        raise InputError(
+            f"{target.source}: peak(s) {listed} outside the analysis band {lo:g}-{hi:g} Hz; expected peaks in the band "
+            "(widen it with --set analysis.fmin=... / analysis.fmax=...)."
+        )
 
 
 # --- model against target --------------------------------------------------------------------
@@ -636,6 +656,7 @@ def diagnose(
     unknown = [e for e in ids if e not in fx.LIBRARY]
     if unknown:
         raise InputError(f"--effects: unknown effect(s) {unknown}; expected ids from {sorted(fx.LIBRARY)}.")
+    check_band(case, target)
     m = _m(target)
     initial = compare(case, target)
     current_chi2 = float(np.sum(residual(case, target) ** 2))

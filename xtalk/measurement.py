@@ -64,6 +64,7 @@ import contextlib
 import csv
 import math
 import os
+import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -104,6 +105,17 @@ UNIT_SPELLINGS: dict[str, tuple[str, ...]] = {
     "N/V": ("N/V",),
     "m/V": ("m/V",),
 }
+
+#: Largest plausible FRF magnitude per channel kind [unit per input volt]; larger values are refused on
+#: reading as a unit or scaling error. From the physics of electro-dynamic shakers: the largest reach
+#: ~100 g (1e3 m/s^2) sine and ~300 kN at amplifier inputs of ~1 V and above 10 mV, i.e. at most
+#: ~1e5 (m/s^2)/V and ~3e5 N/V; a lightly damped resonance (Q ~ 100) measured at a low drive level
+#: adds up to two decades; the coil current of large amplifiers is ~1e3 A at ~1 V; a film gap moves
+#: less than h0 <= 1 mm (the case schema's limit) at any drive above 10 uV. The paper's cases stay
+#: 3.5-6 decades below these bounds (model maxima 0.1 Hz-10 kHz: 234 (m/s^2)/V, 182 A/V,
+#: 2.2e4 N/V, 2.6e-4 m/V). There is no lower bound: a cross-axis channel may be structurally zero
+#: or below the sensor's noise floor.
+PLAUSIBLE_MAX: dict[str, float] = {"(m/s^2)/V": 1e6, "A/V": 1e5, "N/V": 1e8, "m/V": 1e2}
 
 #: The two channels the paper measured: both sensors under horizontal drive.
 DEFAULT_CHANNELS: tuple[tuple[str, str], ...] = (("a_h_center", "e_h"), ("a_v_edge", "e_h"))
@@ -272,7 +284,7 @@ def read_csv(path: str | Path) -> Measurement:
     if k == len(lines):
         raise InputError(f"{path}: no header row; expected a line starting with freq_hz after the # comments.")
     header_line = k + 1
-    header = [h.strip() for h in next(csv.reader([lines[k]]))]
+    header = [h.strip() for h in _csv_fields(path, header_line, lines[k])]
     if header[0] == "row":
         raise InputError(
             f"{path}: line {header_line}: this is a peak table ({_PEAK_HEADER}), not a frequency response; expected freq_hz first (load_any() reads peak tables)."
@@ -330,7 +342,7 @@ def read_csv(path: str | Path) -> Measurement:
         text = lines[n].strip()
         if not text or text.startswith("#"):
             continue
-        rec = [v.strip() for v in next(csv.reader([text]))]
+        rec = [v.strip() for v in _csv_fields(path, n + 1, text)]
         if len(rec) != len(header):
             raise InputError(f"{path}: line {n + 1}: {len(rec)} fields; expected {len(header)} as in the header.")
         values = []
@@ -373,8 +385,31 @@ def read_csv(path: str | Path) -> Measurement:
                     "expected a value in [0, 1]."
                 )
             coherence[:, j] = c
+    _check_plausible(str(path), channels, response, where)
     source = meta["source"][1] if "source" in meta and meta["source"][1] else str(path)
     return Measurement(2 * np.pi * data[:, 0], channels, response, has_phase, coherence, source, units)
+
+
+def _csv_fields(path: Path, line: int, text: str) -> list[str]:
+    try:
+        return next(csv.reader([text]))
+    except csv.Error as exc:  # e.g. a field longer than csv.field_size_limit() (131072 characters)
+        raise InputError(f"{path}: line {line}: {exc}; expected comma-separated numbers.") from None
+
+
+def _check_plausible(where: str, channels: Sequence[tuple[str, str]], response: np.ndarray, at: Sequence[str]) -> None:
+    """Refuse FRF magnitudes above :data:`PLAUSIBLE_MAX` for their channel kind (a unit or scaling error)."""
+    for j, (out, inp) in enumerate(channels):
+        unit = unit_for(out)
+        top = PLAUSIBLE_MAX[unit]
+        mag = np.abs(response[:, j])
+        bad = np.flatnonzero(~(mag <= top))
+        if bad.size:
+            raise InputError(
+                f"{where}: {at[bad[0]]}: |{out}/{inp}| = {mag[bad[0]]:.3g} {unit}; expected 0 to {top:.0e} {unit}, the "
+                "plausible range of that channel kind for an electro-dynamic shaker (see xtalk.measurement.PLAUSIBLE_MAX); "
+                "check the units and the scaling of the file."
+            )
 
 
 def _csv_units(path: Path, meta: dict[str, tuple[int, str]], channels: tuple) -> tuple[str, ...]:
@@ -479,7 +514,52 @@ def _uff_sets(path: Path) -> list[dict]:
         raise InputError(f"{path}: not a readable UFF file ({exc}); expected UFF data-sets of type 58.") from None
     if isinstance(sets, dict):
         sets = [sets]
+    _check_complete(path, sets)
     return sets
+
+
+_SET_START = re.compile(rb"^[ \t]*-1[ \t]*\r?\n[ \t]*(\d+)(b?)\b", re.MULTILINE)
+
+
+def _check_complete(path: Path, sets: list[dict]) -> None:
+    """Refuse a file with more data-sets than pyuff read (a set cut short is dropped silently by it).
+
+    Data-sets start at a ``-1`` line followed by the set type (``58`` or ``58b``); pyuff drops a last
+    set that has no closing ``-1`` line or whose binary data end early. Each data-set 58 read must
+    also hold as many points as its record 7 announces.
+    """
+    raw = path.read_bytes()
+    starts = list(_SET_START.finditer(raw))
+    if len(starts) > len(sets):
+        m = starts[len(sets)]
+        n = len(sets) + 1
+        line = raw.count(b"\n", 0, m.start()) + 2  # the type line, counted from 1
+        head = raw[m.start() :].split(b"\n")[1:14]  # the type line and records 1-11 (ASCII in 58 and 58b)
+        fields = [h.decode("latin-1").split() for h in head]
+        channel, detail = "", ""
+        if len(fields) > 10 and fields[9] and fields[10]:
+            channel = f", channel {fields[9][4] if len(fields[9]) > 4 else '?'}/{fields[10][4] if len(fields[10]) > 4 else '?'}"
+        if len(fields) > 7 and len(fields[7]) > 2 and fields[7][1].isdigit():
+            points = int(fields[7][1])
+            complex_data = fields[7][0] in ("5", "6")
+            per_point = (2 if complex_data else 1) + (1 if fields[7][2] == "0" else 0)
+            if m.group(2) == b"b":
+                detail = f"; expected {points} points of binary data and a closing -1 line"
+            else:
+                values = sum(len(f) for f in fields[12:]) + sum(
+                    len(ln.split()) for ln in raw[m.start() :].split(b"\n")[14:]
+                )
+                detail = f"; it holds {values // per_point} of the {points} points its record 7 announces"
+        raise InputError(
+            f"{path}: data-set {n} (type {m.group(1).decode()}{m.group(2).decode()}, line {line}{channel}) is cut short: "
+            f"the file ends before its closing -1 line{detail}. Expected complete data-sets; re-export the file."
+        )
+    for n, st in enumerate(sets, start=1):
+        if st.get("type") == 58 and "num_pts" in st and np.size(st.get("data", [])) != st["num_pts"]:
+            raise InputError(
+                f"{path}: data-set {n} (type 58): {np.size(st.get('data', []))} values, but record 7 announces "
+                f"{st['num_pts']} points; expected complete data-sets."
+            )
 
 
 def read_uff(path: str | Path) -> Measurement:
@@ -569,6 +649,14 @@ def read_uff(path: str | Path) -> Measurement:
             coherence.append(c)
     if has_phase is False:
         response = [np.abs(r).astype(complex) for r in response]
+    for j, pair in enumerate(channels):
+        n = frfs[pair][0]
+        _check_plausible(
+            f"{path}: data-set {n} (type 58)",
+            [pair],
+            response[j][:, None],
+            [f"value {k + 1}" for k in range(freq.size)],
+        )
     src = str(frfs[channels[0]][1].get("id2", "")).strip()
     source = src if src and src != "NONE" else str(path)
     return Measurement(
@@ -691,19 +779,7 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
     path = Path(path)
     if path.suffix.lower() != ".csv" or not _is_peak_table(path):
         return load(path)
-    rows = peak_table(path)
-    data_lines = [
-        n
-        for n, ln in enumerate(_read_text(path).splitlines(), start=1)
-        if ln.strip() and not ln.lstrip().startswith("#")
-    ][1:]
-    for line, r in zip(data_lines, rows, strict=True):
-        if r.channel not in OUTPUTS or r.input not in INPUTS:
-            raise InputError(
-                f"{path}: line {line}: channel {r.channel!r}, input {r.input!r}; expected an output of "
-                f"{', '.join(OUTPUTS)} and an input of {', '.join(INPUTS)}."
-            )
-    return rows
+    return peak_table(path)
 
 
 # ----------------------------------------------------------------------------------- synthetic

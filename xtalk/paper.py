@@ -7,6 +7,7 @@ sensor and quantity), read here so tests, calibration and reports use one copy.
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,28 +53,71 @@ class PeakRow:
 def peak_table(path: Path = TABLES_FILE) -> list[PeakRow]:
     """Read a peak table (the paper's Tables 2-3 by default).
 
-    Lines starting with ``#`` are comments; the header must be ``row,case,input,channel,freq_hz,
-    accel_mps2,drive_V``.
+    Lines starting with ``#`` are comments; a UTF-8 byte-order mark at the start is accepted (as
+    spreadsheet exports write it); the header must be ``row,case,input,channel,freq_hz,
+    accel_mps2,drive_V``. Every number must be finite and positive, channel and input names known
+    to the model (:data:`xtalk.measurement.OUTPUTS`, :data:`xtalk.measurement.INPUTS`), and each
+    (row, case, input, channel) appear once.
+
+    Raises
+    ------
+    InputError
+        Naming the file and line (counted from 1, comments included) and the expected form.
+
     """
+    from .measurement import INPUTS, OUTPUTS  # measurement imports this module: import here, not at the top
+
+    path = Path(path)
     try:
-        lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise InputError(f"{path}: peak table not found.") from None
-    reader = csv.reader(lines)
-    header = tuple(next(reader, ()))
-    if header != _COLUMNS:
-        raise InputError(f"{path}: header is {','.join(header)!r}; expected {','.join(_COLUMNS)!r}.")
-    rows = []
-    for k, rec in enumerate(reader, start=2):
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder; expected a peak table (.csv).") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: byte {exc.start} is not UTF-8 text; expected a CSV peak table.") from None
+    lines = [(n, ln) for n, ln in enumerate(text.splitlines(), start=1) if ln.strip() and not ln.startswith("#")]
+    if not lines:
+        raise InputError(f"{path}: no header; expected {','.join(_COLUMNS)!r} after the # comments.")
+    records = []
+    for n, ln in lines:
         try:
+            records.append((n, next(csv.reader([ln]))))
+        except csv.Error as exc:  # e.g. a field longer than csv.field_size_limit()
+            raise InputError(f"{path}: line {n}: {exc}; expected {len(_COLUMNS)} comma-separated fields.") from None
+    header = tuple(h.strip() for h in records[0][1])
+    if header != _COLUMNS:
+        shown = ",".join(header)[:120]
+        raise InputError(f"{path}: line {records[0][0]}: header is {shown!r}; expected {','.join(_COLUMNS)!r}.")
+    rows, seen = [], {}
+    for k, rec in records[1:]:
+        try:
+            if len(rec) != len(_COLUMNS):
+                raise IndexError
             freq, acc, drive = float(rec[4]), float(rec[5]), float(rec[6])
         except (ValueError, IndexError):
             raise InputError(
-                f"{path}: data line {k} ({','.join(rec)!r}) needs 7 fields with numeric freq_hz, accel_mps2, drive_V."
+                f"{path}: line {k} ({','.join(rec)[:120]!r}) needs 7 fields with numeric freq_hz, accel_mps2, drive_V."
             ) from None
-        if min(freq, acc, drive) <= 0:
-            raise InputError(f"{path}: data line {k}: freq_hz, accel_mps2 and drive_V must be positive.")
-        rows.append(PeakRow(rec[0], rec[1], rec[2], rec[3], freq, acc, drive))
+        if not all(math.isfinite(v) and v > 0 for v in (freq, acc, drive)):
+            raise InputError(
+                f"{path}: line {k}: freq_hz, accel_mps2, drive_V = {freq:g}, {acc:g}, {drive:g}; "
+                "expected finite positive numbers."
+            )
+        r = PeakRow(*(v.strip() for v in rec[:4]), freq, acc, drive)
+        if r.channel not in OUTPUTS or r.input not in INPUTS:
+            raise InputError(
+                f"{path}: line {k}: channel {r.channel[:40]!r}, input {r.input[:40]!r}; expected an output of "
+                f"{', '.join(OUTPUTS)} and an input of {', '.join(INPUTS)}."
+            )
+        key = (r.row, r.case, r.input, r.channel)
+        if key in seen:
+            raise InputError(
+                f"{path}: line {k}: row {r.row!r}, case {r.case!r}, {r.channel}/{r.input} repeats line {seen[key]}; "
+                "expected each row, case and channel once."
+            )
+        seen[key] = k
+        rows.append(r)
     return rows
 
 

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from . import budget, validate
 from . import case as case_mod
 from . import effects as fx
 from .case import Case
@@ -185,11 +186,12 @@ def _number(option: str, text: str, key: str, token: str) -> float:
         ) from None
 
 
-def parse_axis(text: str, option: str = "--param") -> Axis:
+def parse_axis(text: str, option: str = "--param", force: bool = False) -> Axis:
     """Parse ``name=start:stop:n`` (n values, both ends included) or ``name=v1,v2,...``.
 
     Values are in the key's SI unit or carry one of its units (``bearing.h0=30um:90um:61``).
-    Empty, reversed or non-numeric ranges and unknown keys raise :class:`InputError`.
+    Empty, reversed or non-numeric ranges, unknown keys and an ``n`` too large to evaluate
+    (:func:`xtalk.budget.check_study`; ``force`` goes ahead) raise :class:`InputError`.
     """
     key, body = _key(option, text)
     if not body:
@@ -212,6 +214,7 @@ def parse_axis(text: str, option: str = "--param") -> Axis:
             raise InputError(f"{option} {text!r}: start equals stop with n = {n}; expected start < stop, or n = 1.")
         if n == 1 and stop != start:
             raise InputError(f"{option} {text!r}: n = 1 but start != stop; expected n >= 2 for a range.")
+        budget.check_study(f"{option} {text!r}", n, 1, 0, force)  # before np.linspace allocates n values
         values = np.linspace(start, stop, n)
     else:
         tokens = body.split(",")
@@ -270,7 +273,10 @@ def _check_values(base: Case, names: Sequence[str], values: np.ndarray, what: st
     for j in range(values.shape[1]):
         rows |= {int(np.argmin(values[:, j])), int(np.argmax(values[:, j]))}
     for r in sorted(rows):
-        base.with_values(dict(zip(names, values[r].tolist(), strict=True)), source=what)
+        point = base.with_values(dict(zip(names, values[r].tolist(), strict=True)), source=what)
+        validate.require_finite_model(
+            point, where=f"{what} (at {', '.join(f'{n} = {v:g}' for n, v in zip(names, values[r], strict=True))})"
+        )
 
 
 # --------------------------------------------------------------------------------------------

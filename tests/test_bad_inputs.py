@@ -1,0 +1,375 @@
+"""The bad-input corpus: every entry exits 2 with one paragraph naming the culprit and no traceback.
+
+Each entry of :data:`CORPUS` writes its files into ``tmp_path`` (from the table below: the shipped
+basic case, the paper's peak table or a small valid FRF, mutated) and runs one command in-process
+through ``xtalk.cli.main``; a few also run through ``python -m xtalk`` in a subprocess.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from xtalk import budget, case, measurement, paper
+from xtalk.cli import main
+from xtalk.errors import InputError
+
+BASIC = (case.CASES_DIR / "basic.toml").read_text(encoding="utf-8")
+PEAKS = paper.TABLES_FILE.read_text(encoding="utf-8")
+LONG = "x" * 300  # a path component longer than NAME_MAX (255 bytes)
+
+
+def _basic(old: str, new: str) -> str:
+    assert old in BASIC, old
+    return BASIC.replace(old, new)
+
+
+def _peaks(old: str, new: str) -> str:
+    assert old in PEAKS, old
+    return PEAKS.replace(old, new, 1)
+
+
+def _frf_csv(rows: list[str] | None = None, header: str | None = None, units: str = "(m/s^2)/V") -> str:
+    header = header or "freq_hz,a_h_center/e_h:re,a_h_center/e_h:im,a_v_edge/e_h:re,a_v_edge/e_h:im"
+    rows = rows or [f"{f},{1 + f / 100},{-f / 50},{0.1},{0.01 * f}" for f in (5, 10, 20, 40, 80, 160)]
+    return "\n".join([f"# units: {units}", "# source: test", header, *rows]) + "\n"
+
+
+def _measurement(scale: float = 1.0) -> measurement.Measurement:
+    f = np.linspace(5.0, 200.0, 20)
+    h = scale * np.column_stack([1 + 1j * f / 50, 0.1 + 0.01j * f])
+    return measurement.Measurement(
+        2 * np.pi * f, measurement.DEFAULT_CHANNELS, h, True, None, "test", ("(m/s^2)/V", "(m/s^2)/V")
+    )
+
+
+def _uff(tmp: Path, binary: bool = False, scale: float = 1.0) -> bytes:
+    path = tmp / "valid.uff"
+    measurement.write_uff(_measurement(scale), path, binary=binary)
+    return path.read_bytes()
+
+
+def _cut_uff(tmp: Path, keep_lines: int) -> bytes:
+    return b"\n".join(_uff(tmp).split(b"\n")[:keep_lines])
+
+
+def _cut_binary(tmp: Path) -> bytes:
+    data = _uff(tmp, binary=True)
+    return data[: len(data) - 200]
+
+
+# id -> (files {name: text | bytes | callable(tmp) -> bytes}, argv with {tmp}, culprit substring)
+Files = dict[str, str | bytes | Callable[[Path], bytes]]
+CORPUS: dict[str, tuple[Files, list[str], str]] = {
+    # --- case files
+    "case-not-utf8": ({"c.toml": BASIC.replace("assumed", "gesch\xe4tzt", 1).encode("latin-1")}, [], "not UTF-8"),
+    "case-binary-garbage": ({"c.toml": bytes(range(256)) * 4}, [], "c.toml"),
+    "case-int-too-large-for-float": (
+        {"c.toml": _basic("mass = { value = 26.0,", "mass = { value = 1" + "0" * 400 + ",")},
+        [],
+        "table.mass",
+    ),
+    "case-int-beyond-python-digit-limit": (
+        {"c.toml": _basic("mass = { value = 26.0,", "mass = { value = 1" + "0" * 5000 + ",")},
+        [],
+        "c.toml",
+    ),
+    "case-unit-not-a-string": (
+        {"c.toml": _basic('mass = { value = 26.0, unit = "kg"', "mass = { value = 26.0, unit = [1]")},
+        [],
+        "table.mass",
+    ),
+    "case-nonfinite-model": (
+        {
+            "c.toml": _basic(
+                'capillary_radius = { value = 0.186442, unit = "mm"', 'capillary_radius = { value = 1e-297, unit = "mm"'
+            )
+        },
+        [],
+        "bearing.capillary_radius",
+    ),
+    "case-file-is-a-folder": ({"c.toml/inner.txt": "x"}, [], "c.toml: no such case file"),
+    "case-empty-file": ({"c.toml": ""}, [], "missing key"),
+    "case-extends-missing": ({"c.toml": 'extends = "nosuchparent"\n'}, [], "nosuchparent"),
+    "case-analysis-points-huge": (
+        {"c.toml": BASIC + '\n[analysis]\npoints = { value = 1e12, unit = "1", source = "typo" }\n'},
+        [],
+        "analysis.points",
+    ),
+    # --- peak tables (diagnose reads them before any computation)
+    "peaks-nan": (
+        {"p.csv": _peaks("actual table,,e_h,a_h_center,60,", "actual table,,e_h,a_h_center,nan,")},
+        ["peaks"],
+        "line 8",
+    ),
+    "peaks-inf": (
+        {"p.csv": _peaks("actual table,,e_h,a_v_edge,50,2.2", "actual table,,e_h,a_v_edge,50,inf")},
+        ["peaks"],
+        "line 9",
+    ),
+    "peaks-unknown-channel": (
+        {"p.csv": _peaks("actual table,,e_h,a_v_edge,", "actual table,,e_h,a_v_rim,")},
+        ["peaks"],
+        "a_v_rim",
+    ),
+    "peaks-unknown-input": (
+        {"p.csv": _peaks("actual table,,e_h,a_v_edge,", "actual table,,e_z,a_v_edge,")},
+        ["peaks"],
+        "e_z",
+    ),
+    "peaks-duplicated-row": (
+        {
+            "p.csv": _peaks(
+                "actual table,,e_h,a_v_edge,50,2.2,0.02",
+                "actual table,,e_h,a_v_edge,50,2.2,0.02\nactual table,,e_h,a_v_edge,51,2.3,0.02",
+            )
+        },
+        ["peaks"],
+        "repeats line 9",
+    ),
+    "peaks-outside-band": (
+        {"p.csv": _peaks("actual table,,e_h,a_v_edge,50,", "actual table,,e_h,a_v_edge,500,")},
+        ["peaks"],
+        "500 Hz",
+    ),
+    "peaks-field-over-csv-limit": (
+        {"p.csv": _peaks("actual table,,e_h,a_v_edge,", "actual table," + "y" * 140_000 + ",e_h,a_v_edge,")},
+        ["peaks"],
+        "line 9",
+    ),
+    "peaks-not-utf8": ({"p.csv": PEAKS.replace("Kyoto", "Ky\xf6to").encode("latin-1")}, ["peaks"], "not UTF-8"),
+    "peaks-bad-header": (
+        {"p.csv": _peaks("row,case,input,channel,freq_hz", "row,case,input,chanel,freq_hz")},
+        ["peaks"],
+        "p.csv: line 7",
+    ),
+    "peaks-negative-accel": (
+        {"p.csv": _peaks("actual table,,e_h,a_v_edge,50,2.2", "actual table,,e_h,a_v_edge,50,-2.2")},
+        ["peaks"],
+        "line 9",
+    ),
+    "peaks-missing-field": (
+        {"p.csv": _peaks("actual table,,e_h,a_v_edge,50,2.2,0.02", "actual table,,e_h,a_v_edge,50,2.2")},
+        ["peaks"],
+        "line 9",
+    ),
+    # --- CSV FRFs (frf --like reads them before any computation)
+    "csv-field-over-csv-limit": (
+        {"m.csv": _frf_csv(["5,1,0,1,0", "10," + "9" * 140_000 + ",0,1,0"])},
+        ["like", "m.csv"],
+        "line 5",
+    ),
+    "csv-absurd-acceleration": (
+        {"m.csv": _frf_csv(["5,1,0,1,0", "10,3e9,0,1,0"])},
+        ["like", "m.csv"],
+        "a_h_center/e_h",
+    ),
+    "csv-absurd-current": (
+        {"m.csv": _frf_csv(["5,1,0", "10,1e7,0"], header="freq_hz,i_h/e_h:re,i_h/e_h:im", units="A/V")},
+        ["like", "m.csv"],
+        "1e+05 A/V",
+    ),
+    "csv-nan": ({"m.csv": _frf_csv(["5,1,0,1,0", "10,nan,0,1,0"])}, ["like", "m.csv"], "line 5"),
+    "csv-not-utf8": (
+        {"m.csv": _frf_csv().replace("test", "pr\xfcfstand").encode("latin-1")},
+        ["like", "m.csv"],
+        "not UTF-8",
+    ),
+    "csv-frequencies-decreasing": ({"m.csv": _frf_csv(["10,1,0,1,0", "5,1,0,1,0"])}, ["like", "m.csv"], "line 5"),
+    "csv-no-units": ({"m.csv": _frf_csv().replace("# units: (m/s^2)/V\n", "")}, ["like", "m.csv"], "units"),
+    "csv-unknown-channel": (
+        {"m.csv": _frf_csv(["5,1,0"], header="freq_hz,a_top/e_h:re,a_top/e_h:im")},
+        ["like", "m.csv"],
+        "a_top/e_h",
+    ),
+    "diagnose-loses-a-channel-to-coherence": (
+        {
+            "m.csv": _frf_csv(
+                [f"{f},{1 + f / 100},{-f / 50},0.98,0.1,0.01,0.2" for f in (5, 10, 20, 40, 80, 160)],
+                header="freq_hz,a_h_center/e_h:re,a_h_center/e_h:im,a_h_center/e_h:coh,a_v_edge/e_h:re,a_v_edge/e_h:im,a_v_edge/e_h:coh",
+            )
+        },
+        ["diagnose", "m.csv"],
+        "a_v_edge/e_h",
+    ),
+    # --- UFF 58
+    "uff-cut-in-second-dataset-data": ({"m.uff": lambda t: _cut_uff(t, 50)}, ["like", "m.uff"], "data-set 2"),
+    "uff-cut-after-second-header": ({"m.uff": lambda t: _cut_uff(t, 38)}, ["like", "m.uff"], "data-set 2"),
+    "uff-cut-in-first-dataset": ({"m.uff": lambda t: _cut_uff(t, 20)}, ["like", "m.uff"], "data-set 1"),
+    "uff-binary-cut-short": ({"m.uff": _cut_binary}, ["like", "m.uff"], "data-set 2"),
+    "uff-garbage": ({"m.uff": b"    -1\n    58\n" + bytes(range(256)) * 8}, ["like", "m.uff"], "m.uff"),
+    "uff-absurd-magnitude": ({"m.uff": lambda t: _uff(t, scale=1e8)}, ["like", "m.uff"], "data-set 1"),
+    # --- sizes
+    "frf-points-too-many": ({}, ["frf", "--csv", "{tmp}/o.csv", "--points", "1000000000"], "--points"),
+    "set-analysis-points-too-many": ({}, ["bode", "--no-plots", "--set", "analysis.points=1e12"], "analysis.points"),
+    "sweep-grid-too-large": (
+        {},
+        ["sweep", "--param", "bearing.h0=30um:60um:5000", "--param", "table.mass=20:30:5000", "--out", "{tmp}/s"],
+        "--param",
+    ),
+    "sweep-axis-too-long": (
+        {},
+        ["sweep", "--param", "bearing.h0=30um:60um:1000000000000", "--out", "{tmp}/s"],
+        "--param",
+    ),
+    "montecarlo-samples-too-many": (
+        {},
+        ["montecarlo", "--vary", "table.mass=normal:26:1", "--samples", "1000000000", "--out", "{tmp}/m"],
+        "--samples",
+    ),
+    "check-points-too-many": ({}, ["check", "--points", "1000000", "--no-plots"], "check --points"),
+    "check-freqs-outside-band": ({}, ["check", "--freqs", "60,1000", "--no-plots"], "--freqs"),
+    "check-fmax-outside-band": ({}, ["check", "--fmax", "500", "--no-plots"], "--fmax"),
+    # --- options and paths
+    "montecarlo-seed-negative": ({}, ["montecarlo", "--vary", "table.mass=normal:26:1", "--seed", "-1"], "--seed -1"),
+    "frf-seed-negative": ({}, ["frf", "--csv", "{tmp}/o.csv", "--seed", "-5"], "--seed -5"),
+    "out-is-a-file": ({"afile": "x"}, ["bode", "--out", "{tmp}/afile"], "{tmp}/afile"),
+    "out-below-a-file": ({"afile": "x"}, ["modes", "--out", "{tmp}/afile/sub"], "{tmp}/afile/sub"),
+    "out-name-too-long": ({}, ["bode", "--out", "{tmp}/" + LONG], LONG),
+    "case-path-too-long": ({}, ["info", "--case", "{tmp}/" + LONG + ".toml"], LONG),
+    "csv-output-is-a-folder": ({"d/x": "x"}, ["frf", "--csv", "{tmp}/d"], "{tmp}/d"),
+    "export-out-name-too-long": ({}, ["export", "--format", "csv", "--out", "{tmp}/" + LONG + ".csv"], LONG),
+    "set-key-repeated": (
+        {},
+        ["info", "--set", "bearing.h0=50um", "--set", "bearing.h0=60um"],
+        "bearing.h0 is given more than once",
+    ),
+    "set-value-hint-uses-the-case-value": ({}, ["info", "--set", "bearing.h0=abc"], "--set bearing.h0=45.0um"),
+}
+
+DEFAULT_CASE_CMD = ["info", "--case", "{tmp}/c.toml"]
+
+
+def _argv(entry_argv: list[str], files: Files, tmp: Path) -> list[str]:
+    if not entry_argv:
+        argv = DEFAULT_CASE_CMD
+    elif entry_argv[0] == "peaks":
+        argv = ["diagnose", "--measured", "{tmp}/p.csv", "--row", "actual table", "--out", "{tmp}/o", "--json"]
+    elif entry_argv[0] == "like":
+        argv = ["frf", "--like", "{tmp}/" + entry_argv[1], "--csv", "{tmp}/o.csv"]
+    elif entry_argv[0] == "diagnose":
+        argv = ["diagnose", "--measured", "{tmp}/" + entry_argv[1], "--out", "{tmp}/o", "--json"]
+    else:
+        argv = entry_argv
+    return [a.replace("{tmp}", str(tmp)) for a in argv]
+
+
+def _write(files: Files, tmp: Path) -> None:
+    for name, content in files.items():
+        path = tmp / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        data = content(tmp) if callable(content) else content
+        if isinstance(data, str):
+            path.write_text(data, encoding="utf-8")
+        else:
+            path.write_bytes(data)
+
+
+def _assert_one_clean_paragraph(code: int, err: str, culprit: str, expected_code: int = 2) -> None:
+    assert code == expected_code, err
+    assert culprit in err, err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err  # one paragraph: a single line, no blank line
+
+
+def test_the_corpus_is_large_enough():
+    assert len(CORPUS) >= 40
+
+
+@pytest.mark.parametrize("entry", list(CORPUS))
+def test_bad_input_exits_2_naming_the_culprit(capsys, tmp_path, entry):
+    files, argv, culprit = CORPUS[entry]
+    _write(files, tmp_path)
+    code = main(_argv(argv, files, tmp_path))
+    out, err = capsys.readouterr()
+    assert out == ""
+    _assert_one_clean_paragraph(code, err, culprit.replace("{tmp}", str(tmp_path)))
+
+
+@pytest.mark.parametrize(
+    "entry", ["case-int-too-large-for-float", "uff-cut-in-second-dataset-data", "out-name-too-long"]
+)
+def test_bad_input_through_python_dash_m(tmp_path, entry):
+    files, argv, culprit = CORPUS[entry]
+    _write(files, tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "xtalk", *_argv(argv, files, tmp_path)], capture_output=True, text=True, check=False
+    )
+    _assert_one_clean_paragraph(proc.returncode, proc.stderr, culprit.replace("{tmp}", str(tmp_path)))
+
+
+def test_bom_at_the_start_of_a_peak_table_is_accepted(tmp_path):
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + PEAKS.encode("utf-8"))
+    assert paper.peak_table(path) == paper.peak_table(paper.TABLES_FILE)
+    from xtalk import diagnose
+
+    target = diagnose.load_target(path, "actual table")
+    assert target.kind == "peaks" and len(target.channels) == 2
+
+
+def test_a_plausible_frf_is_read(tmp_path):
+    path = tmp_path / "m.uff"
+    path.write_bytes(_uff(tmp_path))
+    m = measurement.load(path)
+    assert m.response.shape == (20, 2)
+    np.testing.assert_allclose(m.response, _measurement().response, rtol=1e-11)  # E20.11 data fields
+
+
+def test_ctrl_c_exits_130_without_traceback(capsys, monkeypatch):
+    from xtalk import summary
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(summary, "bode", interrupted)
+    code = main(["bode", "--no-plots"])
+    _, err = capsys.readouterr()
+    _assert_one_clean_paragraph(code, err, "interrupted", expected_code=130)
+
+
+def test_ctrl_c_while_a_sweep_draws_its_figures_keeps_the_chunks(capsys, monkeypatch, tmp_path):
+    from xtalk import plots
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "sweep_figure", interrupted)
+    code = main(["sweep", "--param", "bearing.h0=40um:50um:3", "--set", "analysis.points=200", "--out", str(tmp_path)])
+    _, err = capsys.readouterr()
+    _assert_one_clean_paragraph(code, err, "interrupted", expected_code=130)
+    assert len(list((tmp_path / "sweep_chunks").glob("chunk_*.npz"))) == 1  # 3 points: one chunk, kept
+
+
+def test_memory_error_is_a_clean_exit_naming_the_size_options(capsys, monkeypatch):
+    from xtalk import summary
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(summary, "bode", exhausted)
+    code = main(["bode", "--no-plots"])
+    _, err = capsys.readouterr()
+    _assert_one_clean_paragraph(code, err, "analysis.points")
+    assert "--samples" in err and "--points" in err
+
+
+def test_force_large_runs_what_the_estimate_refuses(capsys, monkeypatch):
+    monkeypatch.setattr(budget, "TIME_LIMIT_S", 0.0)  # every run now "takes too long"
+    code = main(["bode", "--no-plots", "--json"])
+    _, err = capsys.readouterr()
+    _assert_one_clean_paragraph(code, err, budget.FORCE_OPTION)
+    assert main(["bode", "--no-plots", "--json", budget.FORCE_OPTION]) == 0
+
+
+def test_memory_estimate_states_the_size_and_the_available_memory(monkeypatch):
+    monkeypatch.setattr(budget, "available_memory", lambda: 2**30)  # 1 GiB available
+    with pytest.raises(InputError, match=r"--points 1e\+06: needs about 3\.81 GiB .* of the 1 GiB available"):
+        budget.check_frequencies("--points", 1e6)
+    budget.check_frequencies("--points", 1e6, force=True)  # the go-ahead
+    budget.check_frequencies("--points", 1e4)  # 39 MiB fits

@@ -1,0 +1,100 @@
+"""Checks of a whole case beyond its per-key schema: the model it builds is finite.
+
+Every key of a case can be in range while their combination is not: a capillary radius of
+1e-300 m makes the film stiffness overflow, a stiffness of 1e308 N/m with a small mass makes the
+state matrix infinite. :func:`require_finite_model` assembles and linearises the case once (a few
+milliseconds) and, if any matrix entry or eigenvalue is not finite, raises
+:class:`~xtalk.errors.InputError` naming the keys responsible, so such a case never reaches an
+analysis that would fail with an internal error or print numbers of 1e280.
+
+The keys responsible are found by comparison with a reference case (the shipped ``basic`` case):
+keys are ranked by how many decades their value lies from the reference's, and reset to the
+reference value one at a time, most extreme first, until the model is finite; the keys reset are
+the culprits.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+
+from .case import Case
+from .errors import InputError
+from .model import assemble, linearize
+
+
+def model_is_finite(case: Case) -> bool:
+    """True if the case's linear model has finite matrices and finite eigenvalues."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the overflow is reported as an InputError, not as warnings
+        try:
+            lin = linearize(assemble(case))
+            if not all(np.all(np.isfinite(m)) for m in (lin.A, lin.B, lin.C, lin.D)):
+                return False
+            return bool(np.all(np.isfinite(np.linalg.eigvals(lin.A))))
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            return False
+
+
+def _decades(value: float | str, ref: float | str) -> float:
+    """Distance in decades between a value and its reference; 0 for choices and equal values."""
+    if isinstance(value, str) or isinstance(ref, str) or value == ref:
+        return 0.0
+    a, b = abs(float(value)), abs(float(ref))
+    if a == 0 or b == 0:
+        return 0.5  # a zero where the reference is not (or the reverse): suspect, but less than a decade off
+    return abs(math.log10(a / b))
+
+
+def culprits(case: Case, reference: Case) -> list[str]:
+    """Keys whose reset to ``reference``'s value (most extreme first) makes the model finite."""
+    ranked = sorted(
+        (k for k in case.values if k in reference.values and _decades(case.get(k), reference.get(k)) > 0),
+        key=lambda k: -_decades(case.get(k), reference.get(k)),
+    )
+    reset: dict[str, float | str] = {}
+    for key in ranked:
+        reset[key] = reference.get(key)
+        try:
+            trial = case.with_values(reset, source="validate")
+        except InputError:  # a reset that breaks a relation (r_i < r_o): keep going with the next key
+            continue
+        if model_is_finite(trial):
+            return list(reset)
+    return ranked[:3]
+
+
+def require_finite_model(case: Case, where: str | None = None, reference: Case | None = None) -> None:
+    """Raise InputError naming the responsible keys if the case's model is not finite.
+
+    Parameters
+    ----------
+    case : Case
+        The case to check.
+    where : str, optional
+        What set the values (a file, ``--set``, ``--param``); default: the files of the case.
+    reference : Case, optional
+        Case of plausible values the culprits are found against; default: the shipped ``basic``.
+
+    """
+    if model_is_finite(case):
+        return
+    if reference is None:
+        from .case import load
+
+        reference = load("basic")
+    keys = culprits(case, reference)
+    detail = ", ".join(f"{k} = {_given(case.values, k)} (basic: {_given(reference.values, k)})" for k in keys)
+    origin = where or ", ".join(sorted({case.values[k].file for k in keys})) or case.chain[-1]
+    raise InputError(
+        f"{origin}: these values make the model non-finite (overflow or division by zero in the film, mass or coil "
+        f"terms): {detail or 'no single key identified'}; expected values within a few decades of a real table's."
+    )
+
+
+def _given(values: Mapping, key: str) -> str:
+    v = values[key]
+    return v.given if v.given else f"{v.si} {v.unit}"
