@@ -225,6 +225,29 @@ CORPUS: dict[str, tuple[Files, list[str], str]] = {
     "check-points-too-many": ({}, ["check", "--points", "1000000", "--no-plots"], "check --points"),
     "check-freqs-outside-band": ({}, ["check", "--freqs", "60,1000", "--no-plots"], "--freqs"),
     "check-fmax-outside-band": ({}, ["check", "--fmax", "500", "--no-plots"], "--fmax"),
+    "set-makes-model-nonfinite": (
+        {},
+        ["bode", "--no-plots", "--set", "bearing.capillary_radius=1e-300"],
+        "bearing.capillary_radius = 1e-300",
+    ),
+    "sweep-range-makes-model-nonfinite": (
+        {},
+        ["sweep", "--param", "bearing.capillary_radius=1e-300:1e-4:3", "--out", "{tmp}/s"],
+        "bearing.capillary_radius = 1e-300",
+    ),
+    "montecarlo-draws-make-model-nonfinite": (
+        {},
+        [
+            "montecarlo",
+            "--vary",
+            "bearing.capillary_radius=uniform:1e-300:2e-300",
+            "--samples",
+            "10",
+            "--out",
+            "{tmp}/m",
+        ],
+        "bearing.capillary_radius",
+    ),
     # --- options and paths
     "montecarlo-seed-negative": ({}, ["montecarlo", "--vary", "table.mass=normal:26:1", "--seed", "-1"], "--seed -1"),
     "frf-seed-negative": ({}, ["frf", "--csv", "{tmp}/o.csv", "--seed", "-5"], "--seed -5"),
@@ -369,7 +392,9 @@ def test_force_large_runs_what_the_estimate_refuses(capsys, monkeypatch):
 
 def test_memory_estimate_states_the_size_and_the_available_memory(monkeypatch):
     monkeypatch.setattr(budget, "available_memory", lambda: 2**30)  # 1 GiB available
-    with pytest.raises(InputError, match=r"--points 1e\+06: needs about 3\.81 GiB .* of the 1 GiB available"):
+    with pytest.raises(
+        InputError, match=r"--points 1e\+06 frequencies: needs about 3\.81 GiB .* of the 1 GiB available"
+    ):
         budget.check_frequencies("--points", 1e6)
     budget.check_frequencies("--points", 1e6, force=True)  # the go-ahead
     budget.check_frequencies("--points", 1e4)  # 39 MiB fits

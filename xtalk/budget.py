@@ -137,12 +137,14 @@ def check_grid(case: Case, force: bool = False, evaluations: int = 1) -> None:
 
     """
     n = float(case["analysis.points"])
-    require(_points_origin(case), n * FRF_BYTES_PER_FREQUENCY, evaluations * n * FRF_SECONDS_PER_FREQUENCY, force)
+    what = _points_origin(case) + (f" ({evaluations} model evaluations of a diagnosis)" if evaluations > 1 else "")
+    require(what, n * FRF_BYTES_PER_FREQUENCY, evaluations * n * FRF_SECONDS_PER_FREQUENCY, force)
 
 
-def check_frequencies(option: str, n: float, force: bool = False) -> None:
-    """Refuse a ``--points`` frequency count too large for memory or time."""
-    require(f"{option} {n:g}", n * FRF_BYTES_PER_FREQUENCY, n * FRF_SECONDS_PER_FREQUENCY, force)
+def check_frequencies(option: str, n: float, force: bool = False, evaluations: int = 1) -> None:
+    """Refuse a frequency count (``--points``, a measurement's grid) too large for memory or time."""
+    what = f"{option} {n:g} frequencies" + (f" x {evaluations} model evaluations" if evaluations > 1 else "")
+    require(what, n * FRF_BYTES_PER_FREQUENCY, evaluations * n * FRF_SECONDS_PER_FREQUENCY, force)
 
 
 def check_study(what: str, n: float, columns: int, frequencies: float, force: bool = False) -> None:

@@ -4,6 +4,12 @@ A case is a TOML file whose values are inline tables ``{value = ..., unit = "...
 source = "..."}``. ``extends = "basic"`` inherits every value of ``basic.toml`` (looked up in the
 same folder) and overrides only what the file states. The schema below is the single list of
 what a case may contain; anything else is an error that names the file and the key.
+
+Every malformed file raises :class:`~xtalk.errors.InputError` naming the file (and the key where
+there is one) and the expected form: a file that is not UTF-8 or not TOML, an integer too large
+for a float, a unit that is not a string, a value out of its key's range. Values that are each in
+range but together make the model non-finite are caught by :mod:`xtalk.validate`. ``--set``
+overrides (:func:`parse_set`) refuse a key given twice.
 """
 
 from __future__ import annotations

@@ -1,4 +1,21 @@
-"""Command-line interface: parses options, calls the analyses, prints. The only module that prints."""
+"""Command-line interface: parses options, calls the analyses, prints. The only module that prints.
+
+Errors and exit codes
+---------------------
+- 0: success.
+- 2: bad input of any kind — a case file, a measured file, an option, a size or a path. One
+  paragraph on stderr, ``xtalk: error: <file, key or option>: <what is wrong>; expected <form>``,
+  no traceback. Sizes (``analysis.points``, ``--points``, ``--param`` grids, ``--samples``,
+  ``check`` points) are estimated before allocation (:mod:`xtalk.budget`) and a run estimated to
+  need more than half the available memory or more than an hour is refused, with the estimate;
+  ``--force-large`` runs it anyway. Output paths (``--out``, ``--csv``, ``--uff``) are checked
+  before anything is computed. A ``MemoryError`` that escapes the estimate is reported the same
+  way, naming the size options.
+- 130: interrupted (Ctrl-C), one line; files are written atomically, so none is left half-written,
+  and the finished chunks of a sweep or Monte Carlo are kept for resuming.
+- 1: an internal failure on input that passed every check ("please report this"), or a write that
+  failed for a reason other than the path (e.g. a full disk).
+"""
 
 from __future__ import annotations
 
@@ -393,8 +410,13 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     from . import budget, diagnose, plots
 
     c = _load(args)
-    budget.check_grid(c, args.force_large, evaluations=budget.DIAGNOSIS_EVALUATIONS)
     target = diagnose.load_target(args.measured, args.row)
+    if target.kind == "peaks":  # every model evaluation searches the peaks on the case's grid
+        budget.check_grid(c, args.force_large, evaluations=budget.DIAGNOSIS_EVALUATIONS)
+    else:  # every model evaluation is an FRF on the measured frequencies
+        budget.check_frequencies(
+            f"--measured {args.measured}: its", target.omega.size, args.force_large, budget.DIAGNOSIS_EVALUATIONS
+        )
     ids = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None
     progress = None if args.json else (lambda text: print(f"  {text}", file=sys.stderr, flush=True))
     result = diagnose.diagnose(c, target, ids, progress=progress)

@@ -35,7 +35,12 @@ CSV layout
 Every loader checks: frequencies positive and strictly increasing, at least two of them, no NaN
 or infinity, channel names known to the model (:data:`OUTPUTS`, :data:`INPUTS`), units matching
 each channel's kind, both parts of each re/im or mag/phase pair present, magnitudes non-negative,
-coherence in [0, 1]. A bad file raises :class:`~xtalk.errors.InputError` naming the file, the line
+coherence in [0, 1], magnitudes within the plausible range of their channel kind
+(:data:`PLAUSIBLE_MAX`: 1e6 (m/s^2)/V, 1e5 A/V, 1e8 N/V, 1e2 m/V; larger values are a unit or
+scaling error), CSV fields within the csv module's field size limit, and in a UFF file every data-set
+complete (a data-set cut short — no closing ``-1`` line, fewer points than record 7 announces — is an
+error naming it, never silently dropped). A UTF-8 byte-order mark at the start is accepted. A bad
+file raises :class:`~xtalk.errors.InputError` naming the file, the line
 (CSV, counted from 1 including comment lines) and column, or the UFF data-set and record field, and
 what was expected.
 
