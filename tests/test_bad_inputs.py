@@ -398,3 +398,18 @@ def test_memory_estimate_states_the_size_and_the_available_memory(monkeypatch):
         budget.check_frequencies("--points", 1e6)
     budget.check_frequencies("--points", 1e6, force=True)  # the go-ahead
     budget.check_frequencies("--points", 1e4)  # 39 MiB fits
+
+
+def test_the_non_finite_culprit_is_the_key_that_matters_not_the_most_extreme():
+    from xtalk import validate
+
+    basic = case.load("basic")
+    # table.mass is 250 decades off but harmless (the balance weight keeps the mass finite);
+    # a capillary radius of 1e-80 m (77 decades off) overflows the film stiffness
+    bad = basic.with_values({"table.mass": 1e-250, "bearing.capillary_radius": 1e-80})
+    assert validate.model_is_finite(basic.with_values({"table.mass": 1e-250}))
+    assert not validate.model_is_finite(bad)
+    assert validate.culprits(bad, basic) == ["bearing.capillary_radius"]
+    with pytest.raises(InputError, match=r"^--set: .*bearing\.capillary_radius = 1e-80 m") as err:
+        validate.require_finite_model(bad)
+    assert "table.mass" not in str(err.value)

@@ -9,8 +9,8 @@ analysis that would fail with an internal error or print numbers of 1e280.
 
 The keys responsible are found by comparison with a reference case (the shipped ``basic`` case):
 keys are ranked by how many decades their value lies from the reference's, and reset to the
-reference value one at a time, most extreme first, until the model is finite; the keys reset are
-the culprits.
+reference value one at a time, most extreme first, until the model is finite; of the keys reset,
+those the model stays finite without resetting are dropped again, and the rest are the culprits.
 """
 
 from __future__ import annotations
@@ -63,8 +63,21 @@ def culprits(case: Case, reference: Case) -> list[str]:
         except InputError:  # a reset that breaks a relation (r_i < r_o): keep going with the next key
             continue
         if model_is_finite(trial):
-            return list(reset)
+            return _minimal(case, reset)
     return ranked[:3]
+
+
+def _minimal(case: Case, reset: dict[str, float | str]) -> list[str]:
+    """Drop from ``reset`` every key whose own value does not matter: the model stays finite without resetting it."""
+    needed = dict(reset)
+    for key in list(reset)[:-1]:  # the last key reset is the one that made the model finite
+        trial = {k: v for k, v in needed.items() if k != key}
+        try:
+            if model_is_finite(case.with_values(trial, source="validate")):
+                needed = trial
+        except InputError:
+            continue
+    return list(needed)
 
 
 def require_finite_model(case: Case, where: str | None = None, reference: Case | None = None) -> None:
