@@ -194,7 +194,7 @@ CORPUS: dict[str, tuple[Files, list[str], str]] = {
                 header="freq_hz,a_h_center/e_h:re,a_h_center/e_h:im,a_h_center/e_h:coh,a_v_edge/e_h:re,a_v_edge/e_h:im,a_v_edge/e_h:coh",
             )
         },
-        ["diagnose", "m.csv"],
+        ["diagnose-file", "m.csv"],
         "a_v_edge/e_h",
     ),
     # --- UFF 58
@@ -255,6 +255,8 @@ CORPUS: dict[str, tuple[Files, list[str], str]] = {
     "out-below-a-file": ({"afile": "x"}, ["modes", "--out", "{tmp}/afile/sub"], "{tmp}/afile/sub"),
     "out-name-too-long": ({}, ["bode", "--out", "{tmp}/" + LONG], LONG),
     "case-path-too-long": ({}, ["info", "--case", "{tmp}/" + LONG + ".toml"], LONG),
+    "measured-path-too-long": ({}, ["diagnose", "--measured", "{tmp}/" + LONG + ".csv", "--out", "{tmp}/o"], LONG),
+    "cases-dir-too-long": ({}, ["cases", "--cases-dir", "{tmp}/" + LONG], LONG),
     "csv-output-is-a-folder": ({"d/x": "x"}, ["frf", "--csv", "{tmp}/d"], "{tmp}/d"),
     "export-out-name-too-long": ({}, ["export", "--format", "csv", "--out", "{tmp}/" + LONG + ".csv"], LONG),
     "set-key-repeated": (
@@ -275,7 +277,7 @@ def _argv(entry_argv: list[str], files: Files, tmp: Path) -> list[str]:
         argv = ["diagnose", "--measured", "{tmp}/p.csv", "--row", "actual table", "--out", "{tmp}/o", "--json"]
     elif entry_argv[0] == "like":
         argv = ["frf", "--like", "{tmp}/" + entry_argv[1], "--csv", "{tmp}/o.csv"]
-    elif entry_argv[0] == "diagnose":
+    elif entry_argv[0] == "diagnose-file":
         argv = ["diagnose", "--measured", "{tmp}/" + entry_argv[1], "--out", "{tmp}/o", "--json"]
     else:
         argv = entry_argv
