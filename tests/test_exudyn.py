@@ -346,10 +346,12 @@ def test_voltage_drive_frf_matches_hand_derived_coil_circuits_on_exudyn_mechanic
 #: Explicit RK4 step: 50 per drive period; the fastest mode (414 Hz) has omega*h = 0.52, well inside
 #: RK4's stability limit, and halving the step changes the amplitudes by < 1e-4 (measured) [s].
 STEP = 2e-4
-#: Simulated drive periods. Exudyn starts from its *own* linear steady state (from its linearised
-#: M, K, D), so only the nonlinear correction is a transient; it decays with the slowest poles
-#: (suspension and mounts, time constants ~0.4 s), and 60 periods = 0.6 s leave it below 1e-3 of
-#: the amplitudes (asserted by SETTLE_RTOL) [1].
+#: Simulated drive periods. From rest the slowest pole (suspension mode, 7.1 Hz, time constant
+#: 0.40 s) would need seconds; Exudyn starts instead from its *own* linear steady state (from its
+#: linearised M, K, D), so only the nonlinear correction is a transient. That correction hardly
+#: excites the slow modes, which show (7/100)^2 weaker in acceleration and are rejected further by
+#: the whole-period projection: after 60 periods = 0.6 s the fundamentals move by 3e-4 over 10
+#: periods and sit 1.4e-4 from xtalk (measured; 30 periods: 2e-3). SETTLE_RTOL asserts it [1].
 PERIODS = 60
 #: The last period's fundamental must agree with the one SETTLE_BACK periods earlier to this:
 #: the run has reached its steady state to well within STEADY_RTOL [1].
