@@ -180,15 +180,54 @@ class Case:
         """Value of a dotted key in its canonical unit."""
         return self.values[key].si
 
-    def with_values(self, overrides: Mapping[str, float | str], source: str = "--set") -> Case:
-        """Return a new case with some values replaced (values in canonical units)."""
+    def with_values(self, overrides: Mapping[str, float | str], source: str = "Case.with_values") -> Case:
+        """A new case with some values replaced.
+
+        Parameters
+        ----------
+        overrides : mapping of str to float or str
+            Dotted key -> value: a number in the key's SI unit (``5.2e-5``) or a string with one
+            of the key's units exactly as in case files (``"52um"``, ``"52 um"``, ``"0.052 mm"``).
+        source : str
+            Recorded as the values' source and named in error messages.
+
+        Returns
+        -------
+        Case
+            The new case (this one is unchanged).
+
+        Raises
+        ------
+        InputError
+            For an unknown key, a unit the key does not accept, or a value out of range.
+
+        """
         new = dict(self.values)
         for key, raw in overrides.items():
             spec = _spec(key, source)
-            si = _check(key, spec, raw, source)
-            new[key] = Value(si, spec.unit, source, source, f"{raw} {spec.unit}")
+            value = raw
+            if isinstance(raw, str) and spec.check != "choice":
+                value = _number(key, spec, raw, f"{source}: {key} = {raw!r}")
+            si = _check(key, spec, value, source)
+            given = raw if isinstance(raw, str) else f"{raw} {spec.unit}"
+            new[key] = Value(si, spec.unit, source, source, given)
         _check_relations(new, source)
         return Case(self.name, self.title, self.chain, MappingProxyType(new))
+
+
+def _number(key: str, spec: Spec, text: str, where: str) -> float:
+    """A number with an optional unit of the key (``60e-6``, ``60um``) in the key's SI unit."""
+    factors = UNITS[spec.unit]
+    match = _NUMBER.match(text)
+    if not match:
+        raise InputError(
+            f"{where}: {text!r} is not a number; expected a number in [{spec.unit}] or one with a unit "
+            f"of {sorted(k for k in factors if k)}, e.g. {key}=1.5."
+        )
+    number, unit = float(match.group(1)), (match.group(4) or "").strip()
+    if unit and unit not in factors:
+        raise InputError(f"{where}: unit {unit!r} is not one of {sorted(k for k in factors if k)} for {key}.")
+    return number * factors.get(unit, 1.0)
 
 
 def _spec(key: str, where: str) -> Spec:
@@ -209,9 +248,9 @@ def _spec(key: str, where: str) -> Spec:
     if key not in SCHEMA:
         close = [k for k in SCHEMA if k.split(".")[-1] == key.split(".")[-1]]
         hint = f" Did you mean {close[0]!r}?" if close else ""
+        listing = "`xtalk info --keys`" if where.startswith("--") else "xtalk.case.SCHEMA"
         raise InputError(
-            f"{where}: unknown key {key!r}; expected one of the dotted names of the case schema "
-            f"(see `xtalk info --keys`).{hint}"
+            f"{where}: unknown key {key!r}; expected one of the dotted names of the case schema (see {listing}).{hint}"
         )
     return SCHEMA[key]
 
@@ -414,16 +453,7 @@ def parse_set(items: list[str] | None) -> dict[str, float | str]:
         if spec.check == "choice":
             out[key] = text.strip()
             continue
-        match = _NUMBER.match(text)
-        if not match:
-            raise InputError(f"--set {item!r}: {text!r} is not a number; expected e.g. {key}=1.5 (in [{spec.unit}]).")
-        number, unit = float(match.group(1)), (match.group(4) or "").strip()
-        factors = UNITS[spec.unit]
-        if unit and unit not in factors:
-            raise InputError(
-                f"--set {item!r}: unit {unit!r} is not one of {sorted(k for k in factors if k)} for {key}."
-            )
-        out[key] = number * factors.get(unit, 1.0)
+        out[key] = _number(key, spec, text, f"--set {item!r}")
     return out
 
 

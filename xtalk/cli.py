@@ -43,7 +43,7 @@ def _load(args: argparse.Namespace):
 
     c = case.load(args.case, args.cases_dir)
     overrides = case.parse_set(args.overrides)
-    return c.with_values(overrides) if overrides else c
+    return c.with_values(overrides, source="--set") if overrides else c
 
 
 def _outdir(args: argparse.Namespace, name: str) -> Path:

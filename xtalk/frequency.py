@@ -8,11 +8,34 @@ measures both against python-control.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .case import Case
-from .model import Linear, assemble, linearize
+from .convert import as_linear, signal_units, system_name
+from .model import Linear, Plant, assemble, linearize
+
+if TYPE_CHECKING:
+    import control
+
+__all__ = [
+    "MODAL_COND_LIMIT",
+    "PAPER_CHANNELS",
+    "ZERO_CHANNEL_REL",
+    "CrossTalk",
+    "Peak",
+    "case_peaks",
+    "crosstalk",
+    "deflection",
+    "frd",
+    "frf",
+    "grid",
+    "peaks",
+]
+
+#: What the analyses accept as a model (see :mod:`xtalk.convert`).
+Model = Any
 
 PAPER_CHANNELS = ("a_h_center", "a_v_edge")
 #: A channel whose largest response is below this fraction of the same output's largest response
@@ -25,13 +48,15 @@ ZERO_CHANNEL_REL = 1e-9
 MODAL_COND_LIMIT = 1e6
 
 
-def frf(lin: Linear, omega: np.ndarray, method: str = "auto") -> np.ndarray:
+def frf(model: Model, omega: np.ndarray, method: str = "auto") -> np.ndarray:
     """Complex frequency response H[k, output, input] at angular frequencies ``omega``.
+
+    For python-control's axis order and type see :func:`frd`.
 
     Parameters
     ----------
-    lin : Linear
-        The linear model.
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
     omega : array_like
         Angular frequencies [rad/s].
     method : {"auto", "modal", "solve"}
@@ -46,6 +71,7 @@ def frf(lin: Linear, omega: np.ndarray, method: str = "auto") -> np.ndarray:
         Shape (n_omega, n_outputs, n_inputs), in output units per input unit (e.g. (m/s^2)/V).
 
     """
+    lin = as_linear(model, "frf")
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     if method not in ("auto", "modal", "solve"):
         raise ValueError(f"frf: method must be 'auto', 'modal' or 'solve', got {method!r}")
@@ -78,8 +104,56 @@ def _residues(lin: Linear) -> tuple[np.ndarray, np.ndarray] | None:
     return lam, r
 
 
+def frd(model: Model, freq_hz: Any = None) -> control.FrequencyResponseData:
+    """The frequency response as a python-control ``FrequencyResponseData``.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
+    freq_hz : float or array_like, optional
+        Frequencies [Hz]; default the case's analysis band (:func:`grid`; required for a
+        ``Linear`` or ``StateSpace``, which have no case).
+
+    Returns
+    -------
+    control.FrequencyResponseData
+        python-control's axis order ``[output, input, frequency]``, ``omega`` in rad/s, the
+        model's signal names (``F['a_v_edge', 'e_h']``), named after the case, with the signal
+        units in ``.units`` like :func:`xtalk.convert.statespace`.
+
+    """
+    import control
+
+    case = model if isinstance(model, Case) else model.case if isinstance(model, Plant) else None
+    if freq_hz is None:
+        if case is None:
+            raise TypeError(f"frd: freq_hz is required for a {type(model).__name__} (it has no case analysis band).")
+        omega = grid(case)
+    else:
+        omega = 2 * np.pi * np.atleast_1d(np.asarray(freq_hz, dtype=float))
+    lin = as_linear(model, "frd")
+    h = frf(lin, omega)
+    name = system_name(case) if case is not None else getattr(model, "name", "xtalk")
+    out = control.frd(np.moveaxis(h, 0, -1), omega, inputs=list(lin.inputs), outputs=list(lin.outputs), name=name)
+    out.units = signal_units(lin) if isinstance(model, (Case, Plant)) else signal_units(model)
+    return out
+
+
 def grid(case: Case) -> np.ndarray:
-    """The case's analysis band as angular frequencies [rad/s]."""
+    """The case's analysis band as angular frequencies [rad/s].
+
+    Parameters
+    ----------
+    case : Case
+        The case (``analysis.fmin``, ``analysis.fmax``, ``analysis.points``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Evenly spaced angular frequencies [rad/s].
+
+    """
     return 2 * np.pi * np.linspace(case["analysis.fmin"], case["analysis.fmax"], int(case["analysis.points"]))
 
 
@@ -133,36 +207,49 @@ def _refine(lin: Linear, out: int, inp: int, omega: np.ndarray, mag: np.ndarray)
             d = a + g * (b - a)
             fd = f(d)
     w = (a + b) / 2
-    best = max((f(w), w), (mag[k], omega[k]))
-    return best[1], best[0]
+    best = max((f(w), w), (float(mag[k]), float(omega[k])))
+    return float(best[1]), float(best[0])
 
 
 def peaks(
-    lin: Linear,
-    omega: np.ndarray,
-    drive: float,
+    model: Model,
+    omega: np.ndarray | None = None,
+    drive: float | None = None,
     input_name: str = "e_h",
-    outputs: tuple[str, ...] = PAPER_CHANNELS,
+    outputs: str | tuple[str, ...] = PAPER_CHANNELS,
     response: np.ndarray | None = None,
 ) -> dict[str, Peak]:
     """Peak frequency and amplitude of each output for a sine drive of amplitude ``drive``.
 
     Parameters
     ----------
-    lin : Linear
-        Linear model.
-    omega : numpy.ndarray
-        Search grid [rad/s]; the maximum on it is refined between its neighbours.
-    drive : float
-        Drive amplitude e_d [V].
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
+    omega : numpy.ndarray, optional
+        Search grid [rad/s]; the maximum on it is refined between its neighbours. Default: the
+        case's analysis band (required for a model without a case).
+    drive : float, optional
+        Drive amplitude e_d; default the case's ``drive.level`` (required without a case) [V].
     input_name : str
         Driven input (``e_h`` or ``e_v``).
-    outputs : tuple of str
-        Output channels.
+    outputs : str or tuple of str
+        Output channel(s).
     response : numpy.ndarray, optional
         FRF already evaluated on ``omega`` (from :func:`frf`).
 
+    Returns
+    -------
+    dict
+        Output name -> :class:`Peak`.
+
     """
+    case = model if isinstance(model, Case) else model.case if isinstance(model, Plant) else None
+    if case is None and (omega is None or drive is None):
+        raise TypeError(f"peaks: omega and drive are required for a {type(model).__name__} (it has no case).")
+    omega = grid(case) if omega is None else np.atleast_1d(np.asarray(omega, dtype=float))
+    drive = case["drive.level"] if drive is None else drive
+    outputs = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+    lin = as_linear(model, "peaks")
     h = frf(lin, omega) if response is None else response
     inp = lin.input(input_name)
     result = {}
@@ -230,13 +317,33 @@ class CrossTalk:
 
 
 def crosstalk(
-    lin: Linear, omega: np.ndarray, limit: float = 0.45, input_name: str = "e_h", response: np.ndarray | None = None
+    model: Model, omega: np.ndarray, limit: float = 0.45, input_name: str = "e_h", response: np.ndarray | None = None
 ) -> CrossTalk:
     """Cross-talk transfer function and cross-axis ratio for one drive axis.
 
     For ``e_h`` the test axis is ``a_h_center`` and the cross axis ``a_v_edge``; for ``e_v`` the
     other way round.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    limit : float
+        Allowed cross-axis ratio [1].
+    input_name : str
+        Driven input (``e_h`` or ``e_v``).
+    response : numpy.ndarray, optional
+        FRF already evaluated on ``omega`` (from :func:`frf`).
+
+    Returns
+    -------
+    CrossTalk
+        Transfer function, ratio and the bands above the limit.
+
     """
+    lin = as_linear(model, "crosstalk")
     h = frf(lin, omega) if response is None else response
     test, cross = ("a_h_center", "a_v_edge") if input_name == "e_h" else ("a_v_edge", "a_h_center")
     inp = lin.input(input_name)
@@ -246,16 +353,44 @@ def crosstalk(
 
 
 def case_peaks(case: Case) -> dict[str, Peak]:
-    """The paper's Table 2-3 quantities for a case: peaks of both sensors under e_h."""
+    """The paper's Table 2-3 quantities for a case: peaks of both sensors under e_h.
+
+    Parameters
+    ----------
+    case : Case
+        The case (its analysis band and drive level).
+
+    Returns
+    -------
+    dict
+        ``a_h_center`` and ``a_v_edge`` -> :class:`Peak`.
+
+    """
     lin = linearize(assemble(case))
     return peaks(lin, grid(case), case["drive.level"])
 
 
-def deflection(lin: Linear, omega: float, input_name: str = "e_h") -> np.ndarray:
+def deflection(model: Model, omega: float, input_name: str = "e_h") -> np.ndarray:
     """Complex state amplitudes per volt of drive at one angular frequency [state unit / V].
 
     The first entries are the mechanical coordinates, so this is the operating deflection shape
     the paper draws in Fig. 11/13/15 (displacement responses at a peak frequency).
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
+    omega : float
+        Angular frequency [rad/s].
+    input_name : str
+        Driven input (``e_h`` or ``e_v``).
+
+    Returns
+    -------
+    numpy.ndarray
+        One complex amplitude per state [state unit / V].
+
     """
+    lin = as_linear(model, "deflection")
     n = lin.A.shape[0]
     return np.linalg.solve(1j * omega * np.eye(n) - lin.A, lin.B[:, lin.input(input_name)].astype(complex))

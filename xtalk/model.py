@@ -534,23 +534,22 @@ def jacobian_fd(plant: Plant, step: float = 1e-6) -> tuple[np.ndarray, np.ndarra
 
 
 def statespace(source: Case | Plant | Linear) -> control.StateSpace:
-    """The linear model as a python-control ``StateSpace`` with named signals.
+    """The linear model as a python-control ``StateSpace``; see :func:`xtalk.convert.statespace`.
 
-    A channel is then picked by name, e.g. ``G['a_v_edge', 'e_h']``.
+    Parameters
+    ----------
+    source : Case, Plant or Linear
+        The model.
+
+    Returns
+    -------
+    control.StateSpace
+        Named after the case, with named signals and their units in ``.units``.
+
     """
-    import control
+    from .convert import statespace as _statespace  # convert builds on this module
 
-    lin = source if isinstance(source, Linear) else linearize(source if isinstance(source, Plant) else assemble(source))
-    return control.ss(
-        lin.A,
-        lin.B,
-        lin.C,
-        lin.D,
-        states=list(lin.states),
-        inputs=list(lin.inputs),
-        outputs=list(lin.outputs),
-        name="xtalk",
-    )
+    return _statespace(source)
 
 
 def rhs_many(plant: Plant, x: np.ndarray, e: np.ndarray) -> np.ndarray:

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .model import Plant, linearize
+from .case import Case
+from .convert import as_linear
+from .model import Plant, assemble, linearize
+
+__all__ = ["CATEGORY", "Mode", "damping_ratio", "modes", "table"]
 
 #: What each state's energy counts as when naming a mode's dominant motion.
 CATEGORY = {
@@ -61,8 +66,63 @@ class Mode:
         return self.omega / (2 * np.pi)
 
 
-def modes(plant: Plant) -> list[Mode]:
-    """Eigenmodes of a plant, sorted by natural frequency (one per conjugate pair)."""
+def modes(model: Any) -> list[Mode]:
+    """Eigenmodes of a model, sorted by natural frequency (one per conjugate pair).
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`). A linear model or state space has no mass matrix:
+        its modes have eigenvalue, frequency and damping, shapes normalised to the largest
+        coordinate (states ``q`` with a velocity state ``v_q``), and no energy shares (``energy``
+        empty, ``dominant`` ``"unknown"``).
+
+    Returns
+    -------
+    list of Mode
+        Oscillatory modes and real poles, by increasing |lambda|.
+
+    """
+    if isinstance(model, (Case, Plant)):
+        return _plant_modes(model if isinstance(model, Plant) else assemble(model))
+    lin = as_linear(model, "modes")
+    values, vectors = np.linalg.eig(lin.A)
+    coords = [j for j, s in enumerate(lin.states) if f"v_{s}" in lin.states]
+    out = []
+    for lam, vec in zip(values, vectors.T, strict=True):
+        if lam.imag < 0:
+            continue
+        q = vec[coords]
+        ref = q[int(np.argmax(np.abs(q)))] if q.size and np.any(q != 0) else 1.0
+        shape = {lin.states[j]: complex(x / ref) for j, x in zip(coords, q, strict=True)}
+        out.append(_mode(lam, shape, {}, "unknown"))
+    return sorted(out, key=lambda m: m.omega)
+
+
+def _mode(lam: complex, shape: dict[str, complex], energy: dict[str, float], dominant: str) -> Mode:
+    omega = float(abs(lam))
+    return Mode(complex(lam), omega, damping_ratio(lam), shape, energy, dominant, bool(lam.imag > 0))
+
+
+def damping_ratio(eigenvalue: complex) -> float:
+    """Damping ratio of a pole, -Re(lambda) / |lambda| (1 for a pole at the origin).
+
+    Parameters
+    ----------
+    eigenvalue : complex
+        The pole lambda [rad/s].
+
+    Returns
+    -------
+    float
+        zeta [1]; a single-DOF pole -zeta w_n +- j w_n sqrt(1 - zeta^2) gives back zeta.
+
+    """
+    omega = abs(eigenvalue)
+    return float(-eigenvalue.real / omega) if omega else 1.0
+
+
+def _plant_modes(plant: Plant) -> list[Mode]:
     lin = linearize(plant)
     values, vectors = np.linalg.eig(lin.A)
     n = plant.n_dof
@@ -83,18 +143,47 @@ def modes(plant: Plant) -> list[Mode]:
         energy = {k: v / total for k, v in energy.items()}
         ref = q[int(np.argmax(kinetic))] if np.any(kinetic > 0) else 1.0
         shape = {d: complex(x / ref) for d, x in zip(plant.dofs, q, strict=True)}
-        omega = float(abs(lam))
         mechanical = {k: v for k, v in energy.items() if k != "electrical"}
         dominant = "electrical" if energy.get("electrical", 0.0) > 0.9 else max(mechanical, key=mechanical.get)
-        out.append(
-            Mode(
-                complex(lam),
-                omega,
-                float(-lam.real / omega) if omega else 1.0,
-                shape,
-                energy,
-                dominant,
-                bool(lam.imag > 0),
-            )
-        )
+        out.append(_mode(lam, shape, energy, dominant))
     return sorted(out, key=lambda m: m.omega)
+
+
+def table(model: Any):  # -> pandas.DataFrame (pandas is imported only here)
+    """The mode table as a pandas DataFrame, one row per mode (oscillatory first, by frequency).
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model, or a list of :class:`Mode` already computed.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``freq_hz`` [Hz], ``damping_ratio`` [1], ``dominant``, ``oscillatory``, then one
+        ``energy_<category>`` column per motion category (share [1], NaN without a mass matrix).
+        Units are in the column names (suffix ``_hz``; ``damping_ratio`` and ``energy_*`` are
+        dimensionless); ``df.attrs["units"]`` lists them too.
+
+    """
+    import pandas as pd
+
+    ms = list(model) if isinstance(model, list) else modes(model)
+    ms = [m for m in ms if m.oscillatory] + [m for m in ms if not m.oscillatory]
+    cats = list(dict.fromkeys(k for m in ms for k in m.energy))
+    rows = [
+        {
+            "freq_hz": float(m.freq_hz),
+            "damping_ratio": float(m.damping_ratio),
+            "dominant": m.dominant,
+            "oscillatory": m.oscillatory,
+            **{f"energy_{k}": float(m.energy.get(k, float("nan"))) for k in cats},
+        }
+        for m in ms
+    ]
+    frame = pd.DataFrame(
+        rows, columns=["freq_hz", "damping_ratio", "dominant", "oscillatory", *(f"energy_{k}" for k in cats)]
+    )
+    frame.index.name = "mode"
+    frame.attrs["units"] = {"freq_hz": "Hz", "damping_ratio": "1", **{f"energy_{k}": "1" for k in cats}}
+    return frame

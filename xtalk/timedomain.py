@@ -64,9 +64,10 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import NoConvergence, newton_krylov
 
 from .case import Case
+from .convert import as_plant
 from .errors import InputError
 from .frequency import frf
-from .model import Linear, Plant, assemble, linearize, rhs, rhs_many
+from .model import Linear, Plant, linearize, rhs, rhs_many
 
 #: Film gap below which a film counts as metal contact, as a fraction of h0 [1].
 CONTACT_FRACTION = 0.1
@@ -605,8 +606,43 @@ class Check:
             "spot_check": spot,
         }
 
+    def table(self):  # -> pandas.DataFrame (pandas is imported only here)
+        """The points as a pandas DataFrame, one row per (frequency, level).
 
-def _positive(name: str, values: Sequence[float]) -> tuple[float, ...]:
+        Returns
+        -------
+        pandas.DataFrame
+            The per-point fields of :meth:`to_dict`, nested ones flattened with the channel last
+            (``error_pct_a_v_edge``, ``h3_pct_a_h_center``); units are in the column names
+            (``_hz``, ``_pct``, ``_deg``, ``_m``, ``_mps2``, ``_V``) and in ``df.attrs["units"]``.
+            Missing values (contact, not solved) are NaN.
+
+        """
+        import pandas as pd
+
+        rows = []
+        for p in self.to_dict()["points"]:
+            row = {}
+            for k, v in p.items():
+                if k == "harmonics_pct":
+                    for c, h in v.items():
+                        row[f"h2_pct_{c}"] = None if h is None else h["h2"]
+                        row[f"h3_pct_{c}"] = None if h is None else h["h3"]
+                elif isinstance(v, dict):
+                    row.update({f"{k}_{c}": x for c, x in v.items()})
+                else:
+                    row[k] = v
+            rows.append(row)
+        frame = pd.DataFrame(rows)
+        suffix = {"_hz": "Hz", "_pct": "%", "_deg": "deg", "_m": "m", "_mps2": "m/s^2", "_V": "V"}
+        frame.attrs["units"] = {c: u for c in frame.columns for s, u in suffix.items() if c.endswith(s) or f"{s}_" in c}
+        frame.attrs["units"].update({"level": "1", "floquet_max": "1"})
+        return frame
+
+
+def _positive(name: str, values: float | Sequence[float]) -> tuple[float, ...]:
+    if isinstance(values, (int, float, np.number)):  # one point: a scalar where a list is expected
+        values = [values]
     out = []
     for v in values:
         try:
@@ -993,9 +1029,9 @@ def _spot(model: _Model, point: Point, periods: int) -> SpotCheck:
 
 
 def check(
-    case: Case,
-    freqs_hz: Sequence[float],
-    levels: Sequence[float] = LEVELS,
+    model: Case | Plant,
+    freqs_hz: float | Sequence[float],
+    levels: float | Sequence[float] = LEVELS,
     drive_input: str = "e_h",
     contact_fraction: float = CONTACT_FRACTION,
     spot: bool = True,
@@ -1006,11 +1042,12 @@ def check(
 
     Parameters
     ----------
-    case : Case
-        The case.
-    freqs_hz : sequence of float
+    model : Case or Plant
+        The case, or its assembled plant. A ``control.StateSpace`` is refused: it is linear and
+        has no Eq. (2) film law to check against.
+    freqs_hz : float or sequence of float
         Drive frequencies, positive [Hz].
-    levels : sequence of float
+    levels : float or sequence of float
         Drive levels as multiples of the case's ``drive.level`` e_d, positive [1].
     drive_input : str
         Driven input: ``e_h``, ``e_v`` or ``both`` (in phase, same amplitude).
@@ -1041,7 +1078,8 @@ def check(
             f"spot point (--at) {spot_at[0]:g} Hz, level {spot_at[1]:g} is not on the grid; expected one of the "
             "given frequencies and levels."
         )
-    plant = assemble(case)
+    plant = as_plant(model, "check")
+    case = plant.case
     lin = linearize(plant)
     model = _Model(plant, lin, drive_input, contact_fraction)
     e_d = case["drive.level"]
