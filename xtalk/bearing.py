@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+__all__ = ["Pad", "beta", "load", "pair_force", "pressure_ratio", "squeeze_damping", "stiffness"]
+
 
 @dataclass(frozen=True)
 class Pad:

@@ -20,6 +20,8 @@ from .case import Case, load
 from .errors import InputError
 from .frequency import case_peaks
 
+__all__ = ["AMPLITUDE_SCALE", "CASES", "FITTED", "FREQ_SCALE_HZ", "SOURCE", "Calibration", "calibrate"]
+
 #: Fitted keys and their physical bounds (SI). The bounds keep the fit among plausible designs.
 FITTED: dict[str, tuple[float, float]] = {
     "coil_h.inductance": (0.1e-3, 10e-3),

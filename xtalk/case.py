@@ -19,6 +19,20 @@ from types import MappingProxyType
 from . import effects as fx
 from .errors import InputError
 
+__all__ = [
+    "CASES_DIR",
+    "SCHEMA",
+    "UNITS",
+    "Case",
+    "Spec",
+    "Value",
+    "available",
+    "load",
+    "parse_set",
+    "resolve",
+    "update_file",
+]
+
 #: Folder of the cases shipped with the project.
 CASES_DIR = Path(__file__).resolve().parent.parent / "cases"
 

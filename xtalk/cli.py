@@ -11,6 +11,8 @@ import numpy as np
 
 from .errors import InputError
 
+__all__ = ["build_parser", "main"]
+
 REPORTS = Path("reports")
 
 
@@ -1030,8 +1032,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _use_agg() -> None:
+    """Draw into files with the non-interactive Agg backend, whatever the user's default.
+
+    The library never touches the backend (a notebook's inline plots must keep working); the
+    command selects it. Before matplotlib is imported the environment variable is enough (and
+    costs nothing for commands that draw nothing); after, ``matplotlib.use`` switches.
+    """
+    import os
+
+    if "matplotlib" in sys.modules:
+        sys.modules["matplotlib"].use("Agg")
+    else:
+        os.environ["MPLBACKEND"] = "Agg"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 ok, 2 bad input, 1 failure while writing)."""
+    """Run the CLI; returns the exit code (0 ok, 2 bad input, 1 failure while writing).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    """
+    _use_agg()
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)

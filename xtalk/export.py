@@ -50,6 +50,20 @@ from .errors import InputError
 from .frequency import frf, grid
 from .model import DOF_UNITS, DOFS, Linear, assemble, linearize
 
+__all__ = [
+    "FORMATS",
+    "INPUT_UNIT",
+    "Exported",
+    "export",
+    "frf_table",
+    "model_arrays",
+    "rattlesnake_arrays",
+    "state_units",
+    "write_csv",
+    "write_mat",
+    "write_npz",
+]
+
 FORMATS = ("mat", "npz", "csv")
 
 #: Unit of each input of the linear model.

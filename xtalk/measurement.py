@@ -77,6 +77,24 @@ from .model import INPUTS as _MODEL_INPUTS
 from .model import Linear
 from .paper import PeakRow, peak_table
 
+__all__ = [
+    "DEFAULT_CHANNELS",
+    "INPUTS",
+    "OUTPUTS",
+    "OUTPUT_UNITS",
+    "UNIT_SPELLINGS",
+    "Measurement",
+    "load",
+    "load_any",
+    "parse_channels",
+    "read_csv",
+    "read_uff",
+    "synthesize",
+    "unit_for",
+    "write_csv",
+    "write_uff",
+]
+
 #: Output names of the linear model (the names of ``xtalk.model.linearize(...).outputs``, kept in sync by a test).
 OUTPUTS: tuple[str, ...] = (
     "a_h_center",
@@ -178,8 +196,46 @@ class Measurement:
         return tuple(f"{o}/{i}" for o, i in self.channels)
 
     def channel(self, output: str, input: str) -> int:
-        """Column index of channel (output, input) in ``response``."""
+        """Column index of channel (output, input) in ``response``.
+
+        Parameters
+        ----------
+        output : str
+            Output name, e.g. ``a_v_edge``.
+        input : str
+            Input name, e.g. ``e_h``.
+
+        Returns
+        -------
+        int
+            The column.
+
+        """
         return self.channels.index((output, input))
+
+    def to_frd(self):  # -> control.FrequencyResponseData (python-control is imported only here)
+        """The measurement as a python-control ``FrequencyResponseData``.
+
+        Returns
+        -------
+        control.FrequencyResponseData
+            Axis order ``[output, input, frequency]`` over the measured outputs and inputs (in
+            :data:`OUTPUTS` / :data:`INPUTS` order), ``omega`` in rad/s; a channel that was not
+            measured is NaN. Named ``measured``; ``.units`` maps each signal to its SI unit and
+            ``.source`` is :attr:`source`. Magnitude-only data (``has_phase`` False) keep phase 0.
+
+        """
+        import control
+
+        outs = [o for o in OUTPUTS if any(c[0] == o for c in self.channels)]
+        ins = [i for i in INPUTS if any(c[1] == i for c in self.channels)]
+        data = np.full((len(outs), len(ins), self.omega.size), np.nan + 0j)
+        for k, (o, i) in enumerate(self.channels):
+            data[outs.index(o), ins.index(i)] = self.response[:, k]
+        frd = control.frd(data, np.asarray(self.omega, dtype=float), outputs=outs, inputs=ins, name="measured")
+        frd.units = {**{o: OUTPUT_UNITS[o[0]] for o in outs}, **dict.fromkeys(ins, "V")}
+        frd.source = self.source
+        return frd
 
 
 def parse_channels(spec: str | Sequence[str] | Sequence[tuple[str, str]], where: str = "channels") -> tuple:

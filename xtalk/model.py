@@ -27,6 +27,26 @@ from .errors import InputError
 if TYPE_CHECKING:  # control is slow to import; only statespace() needs it
     import control
 
+__all__ = [
+    "DOFS",
+    "DOF_UNITS",
+    "INPUTS",
+    "Connection",
+    "Electrical",
+    "Linear",
+    "Plant",
+    "assemble",
+    "gaps",
+    "generalised_forces",
+    "jacobian_fd",
+    "linearize",
+    "matrices",
+    "pad",
+    "rhs",
+    "rhs_many",
+    "statespace",
+]
+
 DOFS = ("x_t", "z_t", "theta_t", "x_h", "z_v")
 DOF_UNITS = ("m", "m", "rad", "m", "m")
 INPUTS = ("e_h", "e_v")

@@ -13,6 +13,8 @@ from pathlib import Path
 from .case import CASES_DIR
 from .errors import InputError
 
+__all__ = ["TABLES_FILE", "PeakRow", "model_rows", "peak_table"]
+
 TABLES_FILE = CASES_DIR / "measured" / "tsukui2010_tables.csv"
 _COLUMNS = ("row", "case", "input", "channel", "freq_hz", "accel_mps2", "drive_V")
 

@@ -1,13 +1,17 @@
-"""Figures drawn from computed results. Nothing here computes physics; it only draws."""
+"""Figures drawn from computed results. Nothing here computes physics; it only draws.
+
+Every figure function takes an optional ``ax`` (one ``Axes``, or an array of them for a figure
+of several panels, in the shape the function documents) and returns the figure it drew on.
+Importing this module does not touch the matplotlib backend: in Jupyter the figures show inline;
+the ``xtalk`` command selects the non-interactive Agg backend itself (:func:`xtalk.cli.main`).
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
@@ -17,11 +21,69 @@ from .model import Linear, Plant
 from .modes import Mode
 from .timedomain import Check, TimeHistory
 
+__all__ = [
+    "LABELS",
+    "bode_figure",
+    "check_envelope_figure",
+    "check_error_figure",
+    "check_time_figure",
+    "crosstalk_figure",
+    "design_figure",
+    "diagnosis_figure",
+    "mode_shape_figure",
+    "modes_figure",
+    "montecarlo_figure",
+    "paper_figure",
+    "save",
+    "shape_axes",
+    "sweep_figure",
+]
+
 LABELS = {"a_h_center": "horizontal, table centre", "a_v_edge": "vertical, table edge"}
 
 
+def _panels(ax: Any, rows: int, cols: int, **subplots: Any) -> tuple[Figure, np.ndarray, bool]:
+    """A new figure of rows x cols axes, or the caller's axes checked for that count.
+
+    Returns the figure, the axes as a (rows, cols) array, and whether the figure is new (only a
+    new figure gets a suptitle and a tight layout: a caller's figure is theirs to arrange).
+    """
+    if ax is None:
+        fig, axes = plt.subplots(rows, cols, squeeze=False, **subplots)
+        return fig, axes, True
+    axes = np.empty(1, dtype=object)
+    axes[0] = ax
+    if not hasattr(ax, "plot"):
+        axes = np.array(list(np.ravel(np.asarray(ax, dtype=object))), dtype=object)
+    if axes.size != rows * cols:
+        raise ValueError(f"ax: expected {rows * cols} matplotlib Axes ({rows} x {cols}), got {axes.size}.")
+    return axes[0].figure, axes.reshape(rows, cols), False
+
+
+def _finish(fig: Figure, new: bool, title: str | None = None, **suptitle: Any) -> Figure:
+    if new:
+        if title is not None:
+            fig.suptitle(title, **suptitle)
+        fig.tight_layout()
+    return fig
+
+
 def save(fig: Figure, path: Path) -> Path:
-    """Save a figure atomically (temporary file, then rename) and close it."""
+    """Save a figure atomically (temporary file, then rename) and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : Path
+        Target file; its folder is created.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
     fig.savefig(tmp, dpi=110)
@@ -36,10 +98,35 @@ def bode_figure(
     response: np.ndarray,
     title: str,
     outputs: tuple[str, ...] = ("a_h_center", "a_v_edge"),
+    ax: Any = None,
 ) -> Figure:
-    """Bode magnitude and phase of each acceleration output for both drive inputs."""
+    """Bode magnitude and phase of each acceleration output for both drive inputs.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model (signal names).
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    response : numpy.ndarray
+        FRF on ``omega``, shape (n_omega, n_outputs, n_inputs) (:func:`xtalk.frequency.frf`).
+    title : str
+        Figure title.
+    outputs : tuple of str
+        Outputs to draw.
+    ax : array of matplotlib Axes, optional
+        2 * len(outputs) x n_inputs axes (magnitude and phase rows per output); default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
     f = omega / (2 * np.pi)
-    fig, axes = plt.subplots(2 * len(outputs), len(lin.inputs), sharex=True, figsize=(10, 2.6 * len(outputs) * 2 / 1.5))
+    fig, axes, new = _panels(
+        ax, 2 * len(outputs), len(lin.inputs), sharex=True, figsize=(10, 2.6 * len(outputs) * 2 / 1.5)
+    )
     for j, inp in enumerate(lin.inputs):
         for i, out in enumerate(outputs):
             h = response[:, lin.output(out), lin.input(inp)]
@@ -52,9 +139,7 @@ def bode_figure(
             for ax in (mag, ph):
                 ax.grid(True, which="both", alpha=0.3)
         axes[-1, j].set_xlabel("frequency [Hz]")
-    fig.suptitle(f"Bode plot — {title}")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, new, f"Bode plot — {title}")
 
 
 def paper_figure(
@@ -64,10 +149,36 @@ def paper_figure(
     title: str,
     drive: float,
     measured: dict[str, tuple[float, float]] | None = None,
+    ax: Any = None,
 ) -> Figure:
-    """Acceleration amplitude at the drive level vs frequency, like the paper's Fig. 10/12/14."""
+    """Acceleration amplitude at the drive level vs frequency, like the paper's Fig. 10/12/14.
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    amplitudes : dict
+        Output name -> acceleration amplitude at the drive level on ``omega`` [m/s^2].
+    peaks : dict
+        Output name -> :class:`xtalk.frequency.Peak`.
+    title : str
+        Figure title.
+    drive : float
+        Drive amplitude e_d [V].
+    measured : dict, optional
+        Output name -> measured (peak frequency [Hz], peak amplitude [m/s^2]).
+    ax : matplotlib Axes, optional
+        Axes to draw on; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
     f = omega / (2 * np.pi)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, axes, new = _panels(ax, 1, 1, figsize=(8, 4.5))
+    ax = axes[0, 0]
     for name, amp in amplitudes.items():
         (line,) = ax.plot(f, amp, label=f"{LABELS.get(name, name)} (xtalk)")
         p = peaks[name]
@@ -87,13 +198,28 @@ def paper_figure(
     ax.set_title(f"{title}\nhorizontal sine drive e_d = {drive:g} V", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, new)
 
 
-def crosstalk_figure(results: list[CrossTalk], title: str) -> Figure:
-    """Cross-talk transfer function magnitude and cross-axis ratio vs frequency, with the limit."""
-    fig, axes = plt.subplots(2, len(results), sharex=True, figsize=(5 * len(results), 6), squeeze=False)
+def crosstalk_figure(results: list[CrossTalk], title: str, ax: Any = None) -> Figure:
+    """Cross-talk transfer function magnitude and cross-axis ratio vs frequency, with the limit.
+
+    Parameters
+    ----------
+    results : list of CrossTalk
+        One per drive axis (:func:`xtalk.frequency.crosstalk`).
+    title : str
+        Figure title.
+    ax : array of matplotlib Axes, optional
+        2 x len(results) axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
+    fig, axes, new = _panels(ax, 2, len(results), sharex=True, figsize=(5 * len(results), 6))
     for j, ct in enumerate(results):
         f = ct.omega / (2 * np.pi)
         axes[0, j].semilogy(f, np.maximum(np.abs(ct.transfer), 1e-12))
@@ -114,11 +240,9 @@ def crosstalk_figure(results: list[CrossTalk], title: str) -> Figure:
         axes[1, j].set_ylabel("cross-axis ratio [1]")
         axes[1, j].set_xlabel("frequency [Hz]")
         axes[1, j].legend(fontsize=8)
-        for ax in axes[:, j]:
-            ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle(f"Cross-talk — {title}")
-    fig.tight_layout()
-    return fig
+        for a in axes[:, j]:
+            a.grid(True, which="both", alpha=0.3)
+    return _finish(fig, new, f"Cross-talk — {title}")
 
 
 def _outline(ax, plant: Plant, q: np.ndarray, scale: float, style: dict) -> None:
@@ -136,7 +260,20 @@ def _outline(ax, plant: Plant, q: np.ndarray, scale: float, style: dict) -> None
 
 
 def shape_axes(ax, plant: Plant, q: np.ndarray, label: str) -> None:
-    """Draw one deflection shape (complex coordinates) on the table outline."""
+    """Draw one deflection shape (complex coordinates) on the table outline.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Axes to draw on.
+    plant : Plant
+        The plant (table outline, force line).
+    q : numpy.ndarray
+        Complex amplitude of each mechanical coordinate [m or rad].
+    label : str
+        Panel title.
+
+    """
     c = plant.case
     q = np.asarray(q)
     # rotate the complex shape so its largest motion is real, then draw the real part
@@ -160,8 +297,54 @@ def shape_axes(ax, plant: Plant, q: np.ndarray, label: str) -> None:
     ax.set_yticks([])
 
 
-def modes_figure(plant: Plant, modes: list[Mode], deflections: dict[str, np.ndarray], title: str) -> Figure:
-    """Mode shapes on the table outline, plus the forced deflection at the peaks (Fig. 11/13/15)."""
+def mode_shape_figure(plant: Plant, mode: Mode, ax: Any = None) -> Figure:
+    """One mode shape on the table outline (dashed: at rest; red arrow: the horizontal force line).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant the mode belongs to (:func:`xtalk.model.assemble`).
+    mode : Mode
+        The mode (:func:`xtalk.modes.modes`).
+    ax : matplotlib Axes, optional
+        Axes to draw on; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
+    fig, axes, new = _panels(ax, 1, 1, figsize=(4.5, 3.6))
+    q = np.array([mode.shape[d] for d in plant.dofs])
+    shape_axes(axes[0, 0], plant, q, f"{mode.freq_hz:.1f} Hz, ζ={mode.damping_ratio:.3f}, {mode.dominant}")
+    return _finish(fig, new)
+
+
+def modes_figure(
+    plant: Plant, modes: list[Mode], deflections: dict[str, np.ndarray], title: str, ax: Any = None
+) -> Figure:
+    """Mode shapes on the table outline, plus the forced deflection at the peaks (Fig. 11/13/15).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (table outline, force line).
+    modes : list of Mode
+        Modes to draw, one panel each.
+    deflections : dict
+        Panel label -> complex amplitudes of the mechanical coordinates (forced deflections).
+    title : str
+        Figure title.
+    ax : array of matplotlib Axes, optional
+        rows x cols axes with cols = min(4, panels), rows = ceil(panels / cols); default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
     panels = [
         (f"{m.freq_hz:.1f} Hz, ζ={m.damping_ratio:.3f}\n{m.dominant}", np.array([m.shape[d] for d in plant.dofs]))
         for m in modes
@@ -170,23 +353,39 @@ def modes_figure(plant: Plant, modes: list[Mode], deflections: dict[str, np.ndar
     n = len(panels)
     cols = min(4, n)
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
-    for ax, (label, q) in zip(axes.flat, panels, strict=False):
-        shape_axes(ax, plant, q, label)
-    for ax in list(axes.flat)[n:]:
-        ax.axis("off")
-    fig.suptitle(
+    fig, axes, new = _panels(ax, rows, cols, figsize=(3.2 * cols, 2.6 * rows))
+    for a, (label, q) in zip(axes.flat, panels, strict=False):
+        shape_axes(a, plant, q, label)
+    for a in list(axes.flat)[n:]:
+        a.axis("off")
+    return _finish(
+        fig,
+        new,
         f"Mode shapes and peak deflections — {title}\n(dashed: at rest; red arrow: horizontal force line; +: mass centre)",
         fontsize=10,
     )
-    fig.tight_layout()
-    return fig
 
 
-def diagnosis_figure(data, title: str) -> Figure:
-    """Measured, original and updated model per channel (``xtalk.diagnose.Overlay``)."""
+def diagnosis_figure(data, title: str, ax: Any = None) -> Figure:
+    """Measured, original and updated model per channel (``xtalk.diagnose.Overlay``).
+
+    Parameters
+    ----------
+    data : xtalk.diagnose.Overlay
+        The curves (:func:`xtalk.diagnose.overlay`).
+    title : str
+        Figure title.
+    ax : array of matplotlib Axes, optional
+        1 x n_channels axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
     n = len(data.channels)
-    fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 4.2), squeeze=False)
+    fig, axes, new = _panels(ax, 1, n, figsize=(5.5 * n, 4.2))
     f = data.omega / (2 * np.pi)
     for k, (o, i) in enumerate(data.channels):
         ax = axes[0, k]
@@ -203,14 +402,29 @@ def diagnosis_figure(data, title: str) -> Figure:
         ax.set_title(f"{o} / {i}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, new, title, fontsize=10)
 
 
-def check_time_figure(history: TimeHistory, title: str) -> Figure:
-    """Linear vs nonlinear steady-state accelerations and the smallest film gap at one point."""
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+def check_time_figure(history: TimeHistory, title: str, ax: Any = None) -> Figure:
+    """Linear vs nonlinear steady-state accelerations and the smallest film gap at one point.
+
+    Parameters
+    ----------
+    history : TimeHistory
+        The time histories (:func:`xtalk.timedomain.time_history`).
+    title : str
+        Figure title.
+    ax : array of matplotlib Axes, optional
+        3 axes (two accelerations, the gap); default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
+    fig, axes, new = _panels(ax, 3, 1, sharex=True, figsize=(8, 7))
+    axes = axes[:, 0]
     t_ms = history.t * 1e3
     for ax, name in zip(axes[:2], ("a_h_center", "a_v_edge"), strict=True):
         ax.plot(t_ms, history.linear[name], "--", color="0.4", label="linear model")
@@ -229,14 +443,28 @@ def check_time_figure(history: TimeHistory, title: str) -> Figure:
     axes[2].set_xlabel("time [ms]")
     axes[2].grid(True, alpha=0.3)
     axes[2].legend(fontsize=8)
-    fig.suptitle(f"Linear vs nonlinear at {history.freq_hz:.4g} Hz, level {history.level:g}\n{title}", fontsize=9)
-    fig.tight_layout()
-    return fig
+    return _finish(
+        fig, new, f"Linear vs nonlinear at {history.freq_hz:.4g} Hz, level {history.level:g}\n{title}", fontsize=9
+    )
 
 
-def check_error_figure(result: Check) -> Figure:
-    """Linearisation error of the drive-frequency amplitude vs drive level, one line per frequency."""
-    fig, axes = plt.subplots(1, len(result.channels), figsize=(5.5 * len(result.channels), 4.5), squeeze=False)
+def check_error_figure(result: Check, ax: Any = None) -> Figure:
+    """Linearisation error of the drive-frequency amplitude vs drive level, one line per frequency.
+
+    Parameters
+    ----------
+    result : Check
+        The nonlinear check (:func:`xtalk.timedomain.check`).
+    ax : array of matplotlib Axes, optional
+        One axes per channel; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
+    fig, axes, new = _panels(ax, 1, len(result.channels), figsize=(5.5 * len(result.channels), 4.5))
     cmap = plt.get_cmap("viridis")
     fmin, fmax = min(result.freqs_hz), max(result.freqs_hz)
     for ax, name in zip(axes[0], result.channels, strict=True):
@@ -255,16 +483,35 @@ def check_error_figure(result: Check) -> Figure:
         ax.set_xlabel("drive level [× e_d]")
         ax.set_ylabel(f"amplitude error, {LABELS.get(name, name)} [%]")
         ax.grid(True, which="both", alpha=0.3)
-    fig.subplots_adjust(wspace=0.35, top=0.86)
+    if new:
+        fig.subplots_adjust(wspace=0.35, top=0.86)
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(fmin, fmax))
     fig.colorbar(sm, ax=axes[0].tolist(), label="frequency [Hz]")
-    fig.suptitle(f"Nonlinear vs linear — {result.title}\n(dashed 1 %, dotted 5 %, red x: film contact)", fontsize=10)
+    if new:
+        fig.suptitle(
+            f"Nonlinear vs linear — {result.title}\n(dashed 1 %, dotted 5 %, red x: film contact)", fontsize=10
+        )
     return fig
 
 
-def check_envelope_figure(result: Check) -> Figure:
-    """Validity envelope: error over (frequency, level), the 1 % and 5 % levels, film contact."""
-    fig, ax = plt.subplots(figsize=(8, 4.8))
+def check_envelope_figure(result: Check, ax: Any = None) -> Figure:
+    """Validity envelope: error over (frequency, level), the 1 % and 5 % levels, film contact.
+
+    Parameters
+    ----------
+    result : Check
+        The nonlinear check (:func:`xtalk.timedomain.check`).
+    ax : matplotlib Axes, optional
+        Axes to draw on; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
+    fig, axes, new = _panels(ax, 1, 1, figsize=(8, 4.8))
+    ax = axes[0, 0]
     ok = [p for p in result.points if p.converged and not p.contact]
     if ok:
         err = np.array([max(100 * p.max_error, 1e-6) for p in ok])
@@ -292,8 +539,7 @@ def check_envelope_figure(result: Check) -> Figure:
     ax.set_title(f"Validity envelope of the linear model\n{result.title}", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, new)
 
 
 # --- parameter studies (xtalk.sweep) ----------------------------------------------------------
@@ -334,16 +580,36 @@ _SWEEP_PANELS = (
 )
 
 
-def sweep_figure(result, design, marks: dict, title: str) -> Figure:
+def sweep_figure(result, design=None, marks: dict | None = None, title: str = "", ax: Any = None) -> Figure:
     """Maps of the cross-talk peak, its frequency, the cross-axis ratio and the horizontal peak.
 
     Two or three axes: heat maps over the first two (a third axis is shown at its middle value),
     with the grid optimum of ``design.along`` per row (white line) and the paper's cases marked.
     One axis: the metrics as curves.
+
+    Parameters
+    ----------
+    result : xtalk.sweep.SweepResult
+        The sweep (:func:`xtalk.sweep.run_sweep`).
+    design : xtalk.sweep.Design, optional
+        Its optimum (:func:`xtalk.sweep.design`), drawn if given.
+    marks : dict, optional
+        Label -> point (one SI value per swept key) to mark, e.g. :func:`xtalk.sweep.paper_marks`.
+    title : str
+        Figure title.
+    ax : array of matplotlib Axes, optional
+        2 x 2 axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
     """
     from matplotlib.colors import LogNorm
 
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8), squeeze=False)
+    marks = marks or {}
+    fig, axes, new = _panels(ax, 2, 2, figsize=(11, 8))
     names = result.names
     if len(names) == 1:
         sx, lx = _display(names[0], result.axes[0].values)
@@ -352,7 +618,8 @@ def sweep_figure(result, design, marks: dict, title: str) -> Figure:
             y = result.map(metric)
             (ax.semilogy if log else ax.plot)(x, np.maximum(y, 1e-12) if log else y)
             _mark_lines(ax, marks, 0, sx)
-            ax.axvline(design.nominal["value"] * sx, color="r", ls="--", lw=1)
+            if design is not None:
+                ax.axvline(design.nominal["value"] * sx, color="r", ls="--", lw=1)
             ax.set_xlabel(lx)
             ax.set_title(label, fontsize=9)
             ax.grid(True, alpha=0.3)
@@ -374,7 +641,7 @@ def sweep_figure(result, design, marks: dict, title: str) -> Figure:
             else:
                 mesh = ax.pcolormesh(x, y, z, shading="auto", cmap="viridis")
             fig.colorbar(mesh, ax=ax)
-            if design.others and len(design.others) == 1 and design.along in names[:2]:
+            if design is not None and design.others and len(design.others) == 1 and design.along in names[:2]:
                 other = design.other_points[:, 0]
                 if design.along == names[iy]:
                     ax.plot(other * sx, design.best * sy, "w--", lw=1.2, label=f"min over {design.along}")
@@ -391,16 +658,33 @@ def sweep_figure(result, design, marks: dict, title: str) -> Figure:
         if middle is not None:
             s3, l3 = _display(names[2], result.axes[2].values)
             title = f"{title}\n(at {l3} = {result.axes[2].values[middle] * s3:.4g})"
-    fig.suptitle(f"Parameter map — {title}", fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, new, f"Parameter map — {title}", fontsize=10)
 
 
-def design_figure(result, design, marks: dict, title: str) -> Figure:
+def design_figure(result, design, marks: dict, title: str, ax: Any = None) -> Figure:
     """The design answer: the objective along the optimised key for a few values of the other axis.
 
     Left: the objective (log scale) with the refined optimum at the case's values; right: the
     cross-talk peak's frequency, which shows whether the key moves the peak or only its size.
+
+    Parameters
+    ----------
+    result : xtalk.sweep.SweepResult
+        The sweep.
+    design : xtalk.sweep.Design
+        Its optimum (:func:`xtalk.sweep.design`).
+    marks : dict
+        Label -> point (one SI value per swept key) to mark.
+    title : str
+        Figure title.
+    ax : array of matplotlib Axes, optional
+        1 x 2 axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
     """
     names = result.names
     j = names.index(design.along)
@@ -408,7 +692,8 @@ def design_figure(result, design, marks: dict, title: str) -> Figure:
     x = result.axes[j].values * sa
     cube = np.moveaxis(result.map(design.objective), j, -1).reshape(-1, x.size)
     freq = np.moveaxis(result.map("v_peak_hz"), j, -1).reshape(-1, x.size)
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, axes, new = _panels(ax, 1, 2, figsize=(11, 4.5))
+    ax, bx = axes[0]
     rows = np.unique(np.linspace(0, cube.shape[0] - 1, min(5, cube.shape[0])).astype(int))
     for r in rows:
         parts = []
@@ -438,15 +723,31 @@ def design_figure(result, design, marks: dict, title: str) -> Figure:
     for a in (ax, bx):
         a.grid(True, which="both", alpha=0.3)
         a.legend(fontsize=7)
-    fig.suptitle(f"Design question — {title}", fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, new, f"Design question — {title}", fontsize=10)
 
 
-def montecarlo_figure(result, title: str, limit: float | None = None) -> Figure:
-    """Percentile bands of the Bode magnitudes and the cross-axis ratio, metric histograms, sensitivity."""
+def montecarlo_figure(result, title: str, limit: float | None = None, ax: Any = None) -> Figure:
+    """Percentile bands of the Bode magnitudes and the cross-axis ratio, metric histograms, sensitivity.
+
+    Parameters
+    ----------
+    result : xtalk.sweep.MonteCarloResult
+        The Monte Carlo study (:func:`xtalk.sweep.run_montecarlo`).
+    title : str
+        Figure title.
+    limit : float, optional
+        Allowed cross-axis ratio, drawn on the ratio panel [1].
+    ax : array of matplotlib Axes, optional
+        2 x 3 axes; default a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    """
     f = result.omega / (2 * np.pi)
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+    fig, axes, new = _panels(ax, 2, 3, figsize=(15, 8))
     lo, hi = min(result.percentiles), max(result.percentiles)
     mid = int(np.argsort(result.percentiles)[len(result.percentiles) // 2])
     for ax, (curve, label) in zip(
@@ -489,6 +790,6 @@ def montecarlo_figure(result, title: str, limit: float | None = None) -> Figure:
     ax.set_ylabel("first-order Sobol index S1 [1]")
     ax.set_title("which tolerance drives the spread (RBD-FAST)", fontsize=9)
     ax.legend(fontsize=7)
-    fig.suptitle(f"Monte Carlo, {result.samples.shape[0]} samples (seed {result.seed}) — {title}", fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish(
+        fig, new, f"Monte Carlo, {result.samples.shape[0]} samples (seed {result.seed}) — {title}", fontsize=10
+    )

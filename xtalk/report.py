@@ -35,6 +35,25 @@ from . import __version__, frequency, paper, plots, summary
 from .case import Case, load
 from .errors import InputError
 
+__all__ = [
+    "CASE_SECTIONS",
+    "PAPER_CASES",
+    "VALIDITY_FREQS_HZ",
+    "VALIDITY_LEVELS",
+    "Figure",
+    "FigureRow",
+    "Inputs",
+    "Report",
+    "Section",
+    "Table",
+    "Text",
+    "case_report",
+    "html",
+    "paper_report",
+    "pdf",
+    "write",
+]
+
 Progress = Callable[[str], None]
 
 #: Paper cases in the order of the paper's Table 1.

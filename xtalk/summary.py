@@ -6,30 +6,60 @@ import numpy as np
 
 from . import bearing
 from .case import Case
+from .convert import as_plant
 from .frequency import crosstalk, frf, grid, peaks
-from .model import assemble, linearize, matrices
+from .model import Plant, linearize, matrices
 from .modes import modes
+
+__all__ = ["PAPER_FORCE_N", "bode", "crosstalk_summary", "info", "modes_summary", "nominal_force"]
 
 #: The force the paper quotes for e_d = 0.02 V (§5.1) [N].
 PAPER_FORCE_N = 1328.0
 
 
-def nominal_force(case: Case) -> float:
+def nominal_force(model: Case | Plant) -> float:
     """Blocked-coil force of the horizontal driver at the drive level [N].
 
     Voltage amplifier: Gamma A_m e_d / R (the coil force at zero velocity, and also at the
     electro-mechanical series resonance where back-EMF and inductive drop cancel). Current
     amplifier: Gamma G_i e_d.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    float
+        The force [N].
+
     """
+    case = model.case if isinstance(model, Plant) else model
+    if not isinstance(case, Case):
+        raise TypeError(f"nominal_force: got {type(model).__name__}; expected a Case or a Plant.")
     gamma, e_d = case["coil_h.force_factor"], case["drive.level"]
     if case.get("amplifier.mode") == "voltage":
         return gamma * case["amplifier.gain"] * e_d / case["coil_h.resistance"]
     return gamma * case["amplifier.transconductance"] * e_d
 
 
-def info(case: Case) -> dict:
-    """Derived quantities and the parameter table of a case."""
-    plant = assemble(case)
+def info(model: Case | Plant) -> dict:
+    """Derived quantities and the parameter table of a case.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    dict
+        The ``xtalk info --json`` contract.
+
+    """
+    plant = as_plant(model, "info")
+    case = model if isinstance(model, Case) else plant.case
     k, _ = matrices(plant)
     h0 = plant.h0
     theta = 2
@@ -56,9 +86,23 @@ def info(case: Case) -> dict:
     }
 
 
-def bode(case: Case) -> tuple[dict, dict]:
-    """Peak table under horizontal drive (and vertical drive) plus the arrays to plot."""
-    lin = linearize(assemble(case))
+def bode(model: Case | Plant) -> tuple[dict, dict]:
+    """Peak table under horizontal drive (and vertical drive) plus the arrays to plot.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    (dict, dict)
+        The ``xtalk bode --json`` contract, and the arrays the figures need.
+
+    """
+    plant = as_plant(model, "bode")
+    case = model if isinstance(model, Case) else plant.case
+    lin = linearize(plant)
     omega = grid(case)
     h = frf(lin, omega)
     e_d = case["drive.level"]
@@ -81,9 +125,23 @@ def bode(case: Case) -> tuple[dict, dict]:
     return data, {"lin": lin, "omega": omega, "response": h, "peaks": pk, "peaks_v": pv}
 
 
-def crosstalk_summary(case: Case) -> tuple[dict, dict]:
-    """Worst cross-axis ratio of both drive axes and the bands above the limit."""
-    lin = linearize(assemble(case))
+def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
+    """Worst cross-axis ratio of both drive axes and the bands above the limit.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    (dict, dict)
+        The ``xtalk crosstalk --json`` contract, and the results the figures need.
+
+    """
+    plant = as_plant(model, "crosstalk_summary")
+    case = model if isinstance(model, Case) else plant.case
+    lin = linearize(plant)
     omega = grid(case)
     h = frf(lin, omega)
     limit = case["analysis.crosstalk_limit"]
@@ -104,9 +162,22 @@ def crosstalk_summary(case: Case) -> tuple[dict, dict]:
     return data, {"results": [ch, cv]}
 
 
-def modes_summary(case: Case) -> tuple[dict, dict]:
-    """Mode table (oscillatory modes sorted by frequency; real poles listed apart)."""
-    plant = assemble(case)
+def modes_summary(model: Case | Plant) -> tuple[dict, dict]:
+    """Mode table (oscillatory modes sorted by frequency; real poles listed apart).
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    (dict, dict)
+        The ``xtalk modes --json`` contract, and the plant and modes the figures need.
+
+    """
+    plant = as_plant(model, "modes_summary")
+    case = model if isinstance(model, Case) else plant.case
     ms = modes(plant)
 
     def row(m):

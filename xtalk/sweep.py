@@ -41,6 +41,42 @@ from .errors import InputError
 from .frequency import MODAL_COND_LIMIT, frf, grid, peaks
 from .model import Linear, assemble, linearize
 
+__all__ = [
+    "CHANNELS",
+    "CHUNK_BYTES",
+    "CURVES",
+    "FRF_BATCH",
+    "METRICS",
+    "MICRO_BATCH",
+    "N_MODES",
+    "PAPER_CASES",
+    "SENSITIVITY_METRICS",
+    "SENSITIVITY_SAMPLES",
+    "Axis",
+    "Design",
+    "Distribution",
+    "MonteCarloResult",
+    "SweepResult",
+    "build",
+    "check_scheduler",
+    "chunk_size",
+    "design",
+    "draw",
+    "evaluate",
+    "frf_batch",
+    "frf_study",
+    "grid_points",
+    "paper_marks",
+    "parse_axis",
+    "parse_distribution",
+    "prepare_sweep",
+    "run_montecarlo",
+    "run_sweep",
+    "sensitivity",
+    "spec",
+    "study_scale",
+]
+
 #: Peak channels as (metric prefix, output, input): the paper's two sensors under each drive.
 CHANNELS = (
     ("h", "a_h_center", "e_h"),

@@ -69,6 +69,39 @@ from .errors import InputError
 from .frequency import frf
 from .model import Linear, Plant, linearize, rhs, rhs_many
 
+__all__ = [
+    "CONTACT_FRACTION",
+    "DRIVES",
+    "DRIVE_BOTH",
+    "ERROR_FLOOR",
+    "FALLBACK_PERIODS",
+    "FALLBACK_ROUNDS",
+    "FALLBACK_SECONDS",
+    "FLOQUET_MARGIN",
+    "FLOQUET_STEPS",
+    "LEVELS",
+    "MAX_SAMPLES",
+    "RAMP_PERIODS",
+    "SAMPLES",
+    "SCALE_FLOOR",
+    "TAIL_TOL",
+    "TOL",
+    "Check",
+    "NoSteadyState",
+    "Periodic",
+    "Point",
+    "SpotCheck",
+    "TimeHistory",
+    "check",
+    "floquet",
+    "harmonics",
+    "integrate",
+    "linear_periodic",
+    "periodic",
+    "spot_check",
+    "time_history",
+]
+
 #: Film gap below which a film counts as metal contact, as a fraction of h0 [1].
 CONTACT_FRACTION = 0.1
 #: Samples per drive period of the collocation (doubled while the spectrum's tail is too large) [1].
