@@ -70,7 +70,16 @@ class Pad:
 
 
 def beta(pad: Pad, h: ArrayLike) -> np.ndarray:
-    """Ratio of land to capillary conductance, beta = K_B h^3 / K_C [1]."""
+    """Ratio of land to capillary conductance, beta = K_B h^3 / K_C [1].
+
+    Parameters
+    ----------
+    pad : Pad
+        Pad and restrictor geometry.
+    h : array_like
+        Film thickness [m].
+
+    """
     return pad.k_b * np.asarray(h, dtype=float) ** 3 / pad.k_c
 
 
@@ -89,14 +98,32 @@ def load(pad: Pad, h: ArrayLike) -> np.ndarray:
 
 
 def stiffness(pad: Pad, h: ArrayLike) -> np.ndarray:
-    """Film stiffness k = -dW/dh = 3 p_s A_e beta / (h (1 + beta)^2) [N/m]."""
+    """Film stiffness k = -dW/dh = 3 p_s A_e beta / (h (1 + beta)^2) [N/m].
+
+    Parameters
+    ----------
+    pad : Pad
+        Pad and restrictor geometry.
+    h : array_like
+        Film thickness [m].
+
+    """
     h = np.asarray(h, dtype=float)
     b = beta(pad, h)
     return 3.0 * pad.supply_pressure * pad.effective_area * b / (h * (1.0 + b) ** 2)
 
 
 def pressure_ratio(pad: Pad, h: ArrayLike) -> np.ndarray:
-    """Recess to supply pressure ratio p_r / p_s = 1 / (1 + beta) [1]."""
+    """Recess to supply pressure ratio p_r / p_s = 1 / (1 + beta) [1].
+
+    Parameters
+    ----------
+    pad : Pad
+        Pad and restrictor geometry.
+    h : array_like
+        Film thickness [m].
+
+    """
     return 1.0 / (1.0 + beta(pad, h))
 
 
@@ -106,6 +133,16 @@ def pair_force(pad: Pad, h0: float, d: ArrayLike) -> np.ndarray:
     The film whose gap closes (``h0 - d``) pushes the guide back; the opposite film (``h0 + d``)
     pushes it the other way, less hard, so the net force on the guide is ``W(h0 + d) - W(h0 - d)``,
     which is ``-2 k(h0) d`` for small ``d``.
+
+    Parameters
+    ----------
+    pad : Pad
+        Pad and restrictor geometry.
+    h0 : float
+        Film thickness of both films at rest [m].
+    d : array_like
+        Closing displacement of the pair [m].
+
     """
     d = np.asarray(d, dtype=float)
     return load(pad, h0 + d) - load(pad, h0 - d)

@@ -96,7 +96,16 @@ def _rows(variants: dict[str, Case], values: dict[str, float], targets: dict) ->
 
 
 def calibrate(cases_dir: Path | None = None, tables: Path = paper.TABLES_FILE) -> Calibration:
-    """Fit :data:`FITTED` to the model rows of the paper's tables, starting from basic.toml."""
+    """Fit :data:`FITTED` to the model rows of the paper's tables, starting from basic.toml.
+
+    Parameters
+    ----------
+    cases_dir : Path, optional
+        Folder of the case files; default the project's ``cases/``.
+    tables : Path
+        The paper's peak tables (model rows are fitted).
+
+    """
     from scipy.optimize import least_squares
 
     variants = _variants(cases_dir)

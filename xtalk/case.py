@@ -191,7 +191,14 @@ class Case:
         return value  # type: ignore[return-value]
 
     def get(self, key: str) -> float | str:
-        """Value of a dotted key in its canonical unit."""
+        """Value of a dotted key in its canonical unit.
+
+        Parameters
+        ----------
+        key : str
+            Dotted key, e.g. ``bearing.h0``.
+
+        """
         return self.values[key].si
 
     def with_values(self, overrides: Mapping[str, float | str], source: str = "Case.with_values") -> Case:
@@ -387,7 +394,16 @@ def _entries(path: Path, doc: dict) -> dict[str, Value]:
 
 
 def resolve(name_or_path: str | Path, cases_dir: Path | None = None) -> Path:
-    """Find a case file from a name (``afl``) or a path."""
+    """Find a case file from a name (``afl``) or a path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        Case name in the cases folder, or path to a ``.toml`` file.
+    cases_dir : Path, optional
+        Folder searched for names; default the project's ``cases/``.
+
+    """
     text = str(name_or_path)
     path = Path(text)
     if path.suffix == ".toml" or path.exists() or "/" in text:
@@ -456,6 +472,12 @@ def parse_set(items: list[str] | None) -> dict[str, float | str]:
 
     The value is in the key's SI unit or carries one of its accepted units
     (``bearing.h0=60e-6`` or ``bearing.h0=60um``).
+
+    Parameters
+    ----------
+    items : list of str or None
+        The option values, ``dotted.name=value`` each.
+
     """
     out: dict[str, float | str] = {}
     for item in items or []:
@@ -472,7 +494,14 @@ def parse_set(items: list[str] | None) -> dict[str, float | str]:
 
 
 def available(cases_dir: Path | None = None) -> list[tuple[str, str, str]]:
-    """List (name, title, extends) of the case files in a folder."""
+    """List (name, title, extends) of the case files in a folder.
+
+    Parameters
+    ----------
+    cases_dir : Path, optional
+        Folder searched; default the project's ``cases/``.
+
+    """
     folder = cases_dir or CASES_DIR
     rows = []
     for path in sorted(folder.glob("*.toml")):
@@ -486,6 +515,16 @@ def update_file(path: Path, values: Mapping[str, float], source: str) -> None:
 
     Only ``key = { value = ..., unit = "...", source = "..." }`` lines are touched; the file is
     written to a temporary file and renamed, so a failure leaves the old file intact.
+
+    Parameters
+    ----------
+    path : Path
+        The case file.
+    values : mapping of str to float
+        Dotted key -> new value in the key's SI unit.
+    source : str
+        Written as the new values' source.
+
     """
     lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
     section = ""

@@ -101,6 +101,12 @@ def state_units(lin: Linear) -> tuple[str, ...]:
     """Units of the states, from their names: coordinates, ``v_<coordinate>`` rates, ``i_*`` currents.
 
     A state this version does not know (an effect may add some) gets the unit ``unknown``.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
     """
     known = dict(zip(DOFS, DOF_UNITS, strict=True))
 
@@ -115,7 +121,14 @@ def state_units(lin: Linear) -> tuple[str, ...]:
 
 
 def model_arrays(lin: Linear) -> Exported:
-    """The linear model as it is (the ``mat`` export)."""
+    """The linear model as it is (the ``mat`` export).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    """
     return Exported(
         lin.A,
         lin.B,
@@ -131,7 +144,14 @@ def model_arrays(lin: Linear) -> Exported:
 
 
 def rattlesnake_arrays(lin: Linear) -> Exported:
-    """The linear model with its inputs echoed as the last outputs (Rattlesnake's layout)."""
+    """The linear model with its inputs echoed as the last outputs (Rattlesnake's layout).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    """
     m = model_arrays(lin)
     n_in = len(lin.inputs)
     c = np.vstack([lin.C, np.zeros((n_in, lin.A.shape[0]))])
@@ -167,7 +187,18 @@ def _names(items: tuple[str, ...]) -> np.ndarray:
 
 
 def write_mat(lin: Linear, path: Path, case_name: str = "") -> Path:
-    """Write the linear model to a MATLAB ``.mat`` file (see the module docstring)."""
+    """Write the linear model to a MATLAB ``.mat`` file (see the module docstring).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    path : Path
+        Output file.
+    case_name : str
+        Case name stored with the model.
+
+    """
     from scipy.io import savemat
 
     m = model_arrays(lin)
@@ -189,7 +220,18 @@ def write_mat(lin: Linear, path: Path, case_name: str = "") -> Path:
 
 
 def write_npz(lin: Linear, path: Path, case_name: str = "") -> Path:
-    """Write the Rattlesnake state-space archive (inputs echoed as the last outputs)."""
+    """Write the Rattlesnake state-space archive (inputs echoed as the last outputs).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    path : Path
+        Output file.
+    case_name : str
+        Case name stored with the model.
+
+    """
     r = rattlesnake_arrays(lin)
 
     def write(tmp: Path) -> None:
@@ -213,7 +255,16 @@ def write_npz(lin: Linear, path: Path, case_name: str = "") -> Path:
 
 
 def frf_table(lin: Linear, omega: np.ndarray) -> tuple[list[str], np.ndarray]:
-    """Column names and values of the FRF table (``freq_hz``, then Re/Im of every channel)."""
+    """Column names and values of the FRF table (``freq_hz``, then Re/Im of every channel).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+
+    """
     h = frf(lin, omega)
     names = ["freq_hz"]
     cols = [omega / (2 * np.pi)]
@@ -227,7 +278,20 @@ def frf_table(lin: Linear, omega: np.ndarray) -> tuple[list[str], np.ndarray]:
 
 
 def write_csv(lin: Linear, omega: np.ndarray, path: Path, case_name: str = "") -> Path:
-    """Write the FRF on ``omega`` [rad/s] as CSV (frequencies in Hz in the first column)."""
+    """Write the FRF on ``omega`` [rad/s] as CSV (frequencies in Hz in the first column).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    path : Path
+        Output file.
+    case_name : str
+        Case name written into the file's header.
+
+    """
     names, table = frf_table(lin, omega)
     header = (
         f"xtalk {__version__} FRF of case {case_name}: H[output,input] of the linear model, "
@@ -237,7 +301,18 @@ def write_csv(lin: Linear, omega: np.ndarray, path: Path, case_name: str = "") -
 
 
 def export(case: Case, fmt: str, path: Path) -> Path:
-    """Export the linear model of ``case`` in format ``fmt`` (``mat``, ``npz`` or ``csv``) to ``path``."""
+    """Export the linear model of ``case`` in format ``fmt`` (``mat``, ``npz`` or ``csv``) to ``path``.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    fmt : str
+        ``mat``, ``npz`` or ``csv``.
+    path : Path
+        Output file.
+
+    """
     if fmt not in FORMATS:
         raise InputError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}.")
     lin = linearize(assemble(case))

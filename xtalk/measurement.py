@@ -133,7 +133,14 @@ _OUTPUT_SPELLINGS = {"m/s^2": ("m/s^2", "m/s²", "m/s2"), "A": ("A",), "N": ("N"
 
 
 def unit_for(output: str) -> str:
-    """Canonical FRF unit of an output per input volt, e.g. ``(m/s^2)/V`` for ``a_v_edge``."""
+    """Canonical FRF unit of an output per input volt, e.g. ``(m/s^2)/V`` for ``a_v_edge``.
+
+    Parameters
+    ----------
+    output : str
+        Output name, e.g. ``a_v_edge``.
+
+    """
     num = OUTPUT_UNITS[output[0]]
     return f"({num})/V" if "/" in num else f"{num}/V"
 
@@ -242,6 +249,14 @@ def parse_channels(spec: str | Sequence[str] | Sequence[tuple[str, str]], where:
     """Channels from ``"a_h_center/e_h,a_v_edge/e_h"``, a list of such strings, or (output, input) pairs.
 
     Raises :class:`InputError` naming ``where`` for an unknown or malformed channel.
+
+    Parameters
+    ----------
+    spec : str, sequence of str, or sequence of (str, str)
+        The channels.
+    where : str
+        Option or key named in error messages.
+
     """
     items = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
     result = []
@@ -544,6 +559,11 @@ def read_uff(path: str | Path) -> Measurement:
     Function type 4 data-sets are the channels, function type 6 data-sets their coherence; other
     data-sets (geometry, units) are ignored. All channels must share one frequency axis.
 
+    Parameters
+    ----------
+    path : str or Path
+        The UFF file.
+
     Raises
     ------
     InputError
@@ -728,7 +748,14 @@ def _is_peak_table(path: Path) -> bool:
 
 
 def load(path: str | Path) -> Measurement:
-    """Read a full FRF, dispatching on the extension: ``.csv``, ``.uff`` or ``.unv``."""
+    """Read a full FRF, dispatching on the extension: ``.csv``, ``.uff`` or ``.unv``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The measurement file.
+
+    """
     path = Path(path)
     ext = path.suffix.lower()
     if ext == ".csv":
@@ -743,6 +770,12 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
 
     A peak table is read by :func:`xtalk.paper.peak_table` and checked here for known channel and
     input names.
+
+    Parameters
+    ----------
+    path : str or Path
+        The measurement file.
+
     """
     path = Path(path)
     if path.suffix.lower() != ".csv" or not _is_peak_table(path):

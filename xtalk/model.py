@@ -189,12 +189,26 @@ class Plant:
         return np.concatenate([self.q0, np.zeros(self.n_dof + len(self.electrical.states))])
 
     def dof(self, name: str) -> int:
-        """Index of a mechanical coordinate."""
+        """Index of a mechanical coordinate.
+
+        Parameters
+        ----------
+        name : str
+            Coordinate name, e.g. ``theta_t``.
+
+        """
         return self.dofs.index(name)
 
 
 def pad(case: Case) -> bearing.Pad:
-    """The pad geometry of a case."""
+    """The pad geometry of a case.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+
+    """
     return bearing.Pad(
         supply_pressure=case["bearing.supply_pressure"],
         outer_radius=case["bearing.outer_radius"],
@@ -302,7 +316,14 @@ def _electrical(b: _Builder, dofs: tuple[str, ...]) -> tuple[Electrical, np.ndar
 
 
 def assemble(case: Case) -> Plant:
-    """Build the plant of a case (bodies, connections, coils, sensors), applying its effects."""
+    """Build the plant of a case (bodies, connections, coils, sensors), applying its effects.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+
+    """
     from . import effects as fx
 
     active = case.effects
@@ -424,7 +445,20 @@ def _split(plant: Plant, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 
 def generalised_forces(plant: Plant, q: np.ndarray, v: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Nonlinear generalised forces of films, springs, coils and preload [N, N*m]."""
+    """Nonlinear generalised forces of films, springs, coils and preload [N, N*m].
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    q : numpy.ndarray
+        Generalised coordinates [m, rad].
+    v : numpy.ndarray
+        Their velocities [m/s, rad/s].
+    z : numpy.ndarray
+        Electrical states (coil currents first) [A].
+
+    """
     d, d_dot = plant.rows @ q, plant.rows @ v
     spring = -plant.stiffness * d
     spring[plant.is_film] = bearing.pair_force(plant.pad, plant.h0, d[plant.is_film])
@@ -437,6 +471,16 @@ def rhs(plant: Plant, x: np.ndarray, e: np.ndarray) -> np.ndarray:
     The films keep their full Eq. (2) load; rotations are small (linear kinematics), which at
     film gaps of tens of micrometres is exact to far below the film nonlinearity. The rest state
     is :attr:`Plant.x0` (zero unless a preload shifts it).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    x : numpy.ndarray
+        State: coordinates, velocities, electrical states [state units].
+    e : numpy.ndarray
+        Drive signals (e_h, e_v) [V].
+
     """
     q, v, z = _split(plant, x)
     acc = plant.mass_inv @ generalised_forces(plant, q, v, z)
@@ -445,12 +489,28 @@ def rhs(plant: Plant, x: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 
 def gaps(plant: Plant, q: np.ndarray) -> dict[str, tuple[float, float]]:
-    """Both film gaps (closing side, opening side) of every film pair at coordinates q [m]."""
+    """Both film gaps (closing side, opening side) of every film pair at coordinates q [m].
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    q : numpy.ndarray
+        Generalised coordinates [m, rad].
+
+    """
     return {c.name: (plant.h0 - c.g @ q, plant.h0 + c.g @ q) for c in plant.films}
 
 
 def matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
-    """Tangent stiffness K and damping C of the mechanical coordinates about the equilibrium q0."""
+    """Tangent stiffness K and damping C of the mechanical coordinates about the equilibrium q0.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+
+    """
     k = (plant.rows.T * plant.stiffness) @ plant.rows
     c = (plant.rows.T * plant.damping) @ plant.rows
     return k, c
@@ -482,16 +542,37 @@ class Linear:
     output_units: tuple[str, ...]
 
     def output(self, name: str) -> int:
-        """Index of a named output."""
+        """Index of a named output.
+
+        Parameters
+        ----------
+        name : str
+            Output name.
+
+        """
         return self.outputs.index(name)
 
     def input(self, name: str) -> int:
-        """Index of a named input."""
+        """Index of a named input.
+
+        Parameters
+        ----------
+        name : str
+            Input name.
+
+        """
         return self.inputs.index(name)
 
 
 def linearize(plant: Plant) -> Linear:
-    """Linearise the plant about its equilibrium (equal film gaps h0 unless preloaded)."""
+    """Linearise the plant about its equilibrium (equal film gaps h0 unless preloaded).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (:func:`assemble`).
+
+    """
     n = plant.n_dof
     el = plant.electrical
     ne = len(el.states)
@@ -535,6 +616,14 @@ def jacobian_fd(plant: Plant, step: float = 1e-6) -> tuple[np.ndarray, np.ndarra
 
     Coordinates and velocities are perturbed by ``step`` times h0 (gap changes stay well inside
     the films), electrical states by ``step`` [1].
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    step : float
+        Relative perturbation [1].
+
     """
     nx = len(plant.states)
     scale = np.full(nx, plant.h0)

@@ -56,6 +56,12 @@ def peak_table(path: Path = TABLES_FILE) -> list[PeakRow]:
 
     Lines starting with ``#`` are comments; the header must be ``row,case,input,channel,freq_hz,
     accel_mps2,drive_V``.
+
+    Parameters
+    ----------
+    path : Path
+        The peak-table file.
+
     """
     try:
         lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
@@ -80,7 +86,14 @@ def peak_table(path: Path = TABLES_FILE) -> list[PeakRow]:
 
 
 def model_rows(path: Path = TABLES_FILE) -> dict[str, dict[str, PeakRow]]:
-    """Published model peaks by case name and channel (basic, afl, oft)."""
+    """Published model peaks by case name and channel (basic, afl, oft).
+
+    Parameters
+    ----------
+    path : Path
+        The peak-table file.
+
+    """
     out: dict[str, dict[str, PeakRow]] = {}
     for r in peak_table(path):
         if r.case:

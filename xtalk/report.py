@@ -664,6 +664,16 @@ def paper_report(
     """Build the reproduction of the paper (basic, AFL, OFT against Tables 2-3).
 
     ``data["comparison"]`` holds the numbers of the comparison table (:func:`paper_comparison`).
+
+    Parameters
+    ----------
+    cases_dir : Path, optional
+        Folder of the case files; default the project's ``cases/``.
+    measured : Path, optional
+        A measurement to diagnose in the report.
+    progress : callable, optional
+        Called with a short text as each part is done.
+
     """
     _check_measured(measured)
     cases = MappingProxyType({n: load(n, cases_dir) for n in PAPER_CASES})
@@ -713,7 +723,14 @@ def _html_block(b: Block) -> str:
 
 
 def html(report: Report) -> str:
-    """The report as one self-contained HTML page (figures inline, no scripts, no external resources)."""
+    """The report as one self-contained HTML page (figures inline, no scripts, no external resources).
+
+    Parameters
+    ----------
+    report : Report
+        The report (:func:`case_report`, :func:`paper_report`).
+
+    """
     toc = "".join(f'<li><a href="#s{k}">{_e(s.title)}</a></li>' for k, s in enumerate(report.sections, 1))
     parts = [
         "<!DOCTYPE html>",
@@ -769,7 +786,14 @@ def _col_widths(t: Table, total: float, font: str, bold: str, size: float) -> li
 
 
 def pdf(report: Report) -> bytes:
-    """The report as PDF: headings in the outline, tables as text, figures as images."""
+    """The report as PDF: headings in the outline, tables as text, figures as images.
+
+    Parameters
+    ----------
+    report : Report
+        The report.
+
+    """
     from reportlab.lib import colors
     from reportlab.lib.pagesizes import A4
     from reportlab.lib.styles import ParagraphStyle, getSampleStyleSheet
@@ -869,6 +893,16 @@ def write(report: Report, outdir: Path, progress: Progress | None = None) -> tup
 
     Both are rendered in memory, written to temporary files in ``outdir`` and only then renamed
     over the previous report, so a failure at any step leaves the previous report intact.
+
+    Parameters
+    ----------
+    report : Report
+        The report.
+    outdir : Path
+        Output folder.
+    progress : callable, optional
+        Called with a short text as each part is done.
+
     """
     if progress:
         progress("rendering HTML")

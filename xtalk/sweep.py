@@ -166,7 +166,16 @@ class Distribution:
     b: float
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """Draw n values [key unit]."""
+        """Draw n values [key unit].
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Random generator.
+        n : int
+            Number of values.
+
+        """
         if self.kind == "normal":
             return rng.normal(self.a, self.b, n)
         return rng.uniform(self.a, self.b, n)
@@ -178,7 +187,14 @@ class Distribution:
 
 
 def spec(key: str) -> case_mod.Spec:
-    """Unit and validity rule of a case key: a schema key or an effect parameter ``effects.<id>.<param>``."""
+    """Unit and validity rule of a case key: a schema key or an effect parameter ``effects.<id>.<param>``.
+
+    Parameters
+    ----------
+    key : str
+        Dotted key.
+
+    """
     if key in case_mod.SCHEMA:
         return case_mod.SCHEMA[key]
     parts = key.split(".")
@@ -226,6 +242,14 @@ def parse_axis(text: str, option: str = "--param") -> Axis:
 
     Values are in the key's SI unit or carry one of its units (``bearing.h0=30um:90um:61``).
     Empty, reversed or non-numeric ranges and unknown keys raise :class:`InputError`.
+
+    Parameters
+    ----------
+    text : str
+        The axis, e.g. ``bearing.h0=30um:90um:61``.
+    option : str
+        Option named in error messages.
+
     """
     key, body = _key(option, text)
     if not body:
@@ -260,7 +284,16 @@ def parse_axis(text: str, option: str = "--param") -> Axis:
 
 
 def parse_distribution(text: str, option: str = "--vary") -> Distribution:
-    """Parse ``name=normal:mean:std`` or ``name=uniform:low:high`` (SI or with units)."""
+    """Parse ``name=normal:mean:std`` or ``name=uniform:low:high`` (SI or with units).
+
+    Parameters
+    ----------
+    text : str
+        The distribution, e.g. ``bearing.h0=normal:45um:3um``.
+    option : str
+        Option named in error messages.
+
+    """
     key, body = _key(option, text)
     parts = body.split(":")
     if len(parts) != 3 or parts[0].strip() not in ("normal", "uniform"):
@@ -619,12 +652,30 @@ def _single_point(lin: Linear, drive: float, omega: np.ndarray, out: dict, mag: 
 
 
 def study_scale(base: Case) -> np.ndarray:
-    """The diagonal state scaling every point of a study is balanced with: that of its case [state units]."""
+    """The diagonal state scaling every point of a study is balanced with: that of its case [state units].
+
+    Parameters
+    ----------
+    base : Case
+        The case.
+
+    """
     return _balance_scale(linearize(assemble(base)).A)
 
 
 def build(base: Case, names: Sequence[str], values: np.ndarray) -> tuple[list[Linear], np.ndarray]:
-    """Linear models and drive levels [V] of the points ``values`` (P x len(names), SI)."""
+    """Linear models and drive levels [V] of the points ``values`` (P x len(names), SI).
+
+    Parameters
+    ----------
+    base : Case
+        Case every point starts from.
+    names : sequence of str
+        Keys set per point.
+    values : numpy.ndarray
+        Shape (P, len(names)): the SI value of each key per point.
+
+    """
     lins, drives = [], np.empty(values.shape[0])
     for p, row in enumerate(values.tolist()):
         c = base.with_values(dict(zip(names, row, strict=True)), source="sweep")
@@ -662,6 +713,14 @@ def chunk_size(base: Case, budget: int = CHUNK_BYTES) -> int:
     A chunk is evaluated in micro-batches of :data:`MICRO_BATCH` points (cache-sized complex
     arrays); what a chunk holds is its metric table and, in a Monte Carlo run, its envelope
     histogram (3 curves x n_omega x 1000 bins of int32), so the budget sets the count.
+
+    Parameters
+    ----------
+    base : Case
+        The case (its analysis grid size).
+    budget : int
+        Memory budget of one chunk [bytes].
+
     """
     per_point = 8 * len(METRICS) + 8 * int(base["analysis.points"]) * 3 * len(CHANNELS)
     return int(min(4096, max(MICRO_BATCH, budget // per_point)))
@@ -744,7 +803,14 @@ def _task(payload: tuple) -> dict[str, Any]:
 
 
 def check_scheduler(scheduler: Any) -> None:
-    """Raise InputError unless ``scheduler`` is None, ``"local"``, a Dask address or a ``distributed.Client``."""
+    """Raise InputError unless ``scheduler`` is None, ``"local"``, a Dask address or a ``distributed.Client``.
+
+    Parameters
+    ----------
+    scheduler : None, str or distributed.Client
+        The scheduler, as for :func:`run_sweep`.
+
+    """
     if scheduler is None or scheduler == "local" or not isinstance(scheduler, str):
         return
     if not re.match(r"^(tcp|tls|inproc|ucx)://\S+$", scheduler):
@@ -868,7 +934,14 @@ class SweepResult:
         return tuple(a.name for a in self.axes)
 
     def map(self, metric: str) -> np.ndarray:
-        """A metric on the grid, shape :attr:`shape` [unit of METRICS[metric]]."""
+        """A metric on the grid, shape :attr:`shape` [unit of METRICS[metric]].
+
+        Parameters
+        ----------
+        metric : str
+            Metric name (a key of :data:`METRICS`).
+
+        """
         return np.asarray(self.metrics[metric]).reshape(self.shape)
 
     def table(self):  # -> pandas.DataFrame
@@ -882,13 +955,29 @@ class SweepResult:
 
 
 def grid_points(axes: Sequence[Axis]) -> np.ndarray:
-    """Cartesian product of the axes' values, first axis slowest: (n_points, n_axes) [SI]."""
+    """Cartesian product of the axes' values, first axis slowest: (n_points, n_axes) [SI].
+
+    Parameters
+    ----------
+    axes : sequence of Axis
+        The axes.
+
+    """
     mesh = np.meshgrid(*[a.values for a in axes], indexing="ij")
     return np.stack([m.ravel() for m in mesh], axis=1)
 
 
 def prepare_sweep(base: Case, axes: Sequence[Axis]) -> np.ndarray:
-    """Check a sweep's axes against the case and return its points; raises InputError before any work."""
+    """Check a sweep's axes against the case and return its points; raises InputError before any work.
+
+    Parameters
+    ----------
+    base : Case
+        The case.
+    axes : sequence of Axis
+        Swept keys.
+
+    """
     if not 1 <= len(axes) <= 3:
         raise InputError(f"--param: {len(axes)} axes given; expected one to three --param options.")
     _unique("--param", [a.name for a in axes])
@@ -994,6 +1083,18 @@ def design(base: Case, result: SweepResult, along: str, objective: str = "v_peak
     The grid minimum of each row is taken from the map; at the case's own values of the other
     keys the optimum is refined by a bounded scalar minimisation between the grid neighbours of
     the row's minimum (scipy's ``minimize_scalar``, each step one batched evaluation).
+
+    Parameters
+    ----------
+    base : Case
+        The case swept.
+    result : SweepResult
+        The sweep.
+    along : str
+        Swept key to optimise.
+    objective : str
+        Metric to minimise (a key of :data:`METRICS`).
+
     """
     from scipy.optimize import minimize_scalar
 
@@ -1049,6 +1150,16 @@ def paper_marks(base: Case, names: Sequence[str], cases_dir=None) -> dict[str, t
     ``geometry.force_line_shift`` is folded into ``geometry.force_height`` when that key is swept
     (the side bearing sits at their sum), so AFL is the basic case 5 mm higher on that axis.
     Returns case name -> coordinates [SI].
+
+    Parameters
+    ----------
+    base : Case
+        The case swept.
+    names : sequence of str
+        Swept keys.
+    cases_dir : Path, optional
+        Folder of the case files; default the project's ``cases/``.
+
     """
     marks = {}
     for name in PAPER_CASES:
@@ -1154,7 +1265,20 @@ class MonteCarloResult:
 
 
 def draw(base: Case, dists: Sequence[Distribution], n: int, seed: int) -> np.ndarray:
-    """The Monte Carlo sample (n, n_keys) [SI], checked against the schema before any work."""
+    """The Monte Carlo sample (n, n_keys) [SI], checked against the schema before any work.
+
+    Parameters
+    ----------
+    base : Case
+        The case.
+    dists : sequence of Distribution
+        Toleranced keys.
+    n : int
+        Number of samples.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+
+    """
     if not dists:
         raise InputError("--vary: no distribution given; expected at least one --vary dotted.name=normal:MEAN:STD.")
     _unique("--vary", [d.name for d in dists])
@@ -1174,6 +1298,18 @@ def sensitivity(
     RBD-FAST works on any random sample (SALib: "compatible with all samplers"), so the Monte
     Carlo draw itself is used, capped at :data:`SENSITIVITY_SAMPLES` samples. Fewer than 50
     samples (too few for M = 10 harmonics) or a constant metric give no index.
+
+    Parameters
+    ----------
+    dists : sequence of Distribution
+        Toleranced keys.
+    x : numpy.ndarray
+        The sample, shape (n, n_keys) [SI].
+    metrics : mapping of str to numpy.ndarray
+        Metric name -> values per sample.
+    seed : int
+        Seed of the index estimator.
+
     """
     from SALib.analyze import rbd_fast
 
@@ -1215,6 +1351,22 @@ def run_montecarlo(
     Memory stays bounded by the chunk (FRFs of one chunk at a time; envelopes as fixed-size
     histograms) plus 8 bytes per sample and per metric or key for the per-sample table.
     Parameters as in :func:`run_sweep`; ``samples`` draws from ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    base : Case
+        Case every sample starts from.
+    dists : sequence of Distribution
+        Toleranced keys (from :func:`parse_distribution`).
+    samples : int
+        Number of samples.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+    percentiles : sequence of float
+        Percentiles of the envelope bands [%].
+    chunk, scheduler, progress, on_chunk, done : optional
+        As in :func:`run_sweep`.
+
     """
     dists = tuple(dists)
     x = draw(base, dists, samples, seed)

@@ -527,14 +527,30 @@ class Check:
     spot: SpotCheck | None
 
     def at(self, freq_hz: float, level: float) -> Point:
-        """The point at a frequency [Hz] and level [1] of the grid."""
+        """The point at a frequency [Hz] and level [1] of the grid.
+
+        Parameters
+        ----------
+        freq_hz : float
+            Drive frequency [Hz].
+        level : float
+            Drive level [1].
+
+        """
         for p in self.points:
             if np.isclose(p.freq_hz, freq_hz) and np.isclose(p.level, level):
                 return p
         raise KeyError(f"no point at {freq_hz} Hz, level {level}")
 
     def by_frequency(self, freq_hz: float) -> list[Point]:
-        """The points of one frequency in ascending level."""
+        """The points of one frequency in ascending level.
+
+        Parameters
+        ----------
+        freq_hz : float
+            Drive frequency [Hz].
+
+        """
         return [p for p in self.points if np.isclose(p.freq_hz, freq_hz)]
 
     @property
@@ -1184,6 +1200,20 @@ def time_history(result: Check, plant: Plant, point: Point, periods: int = 2, sa
     The nonlinear history is the Fourier interpolation of the periodic steady state; the linear
     one is ``Re(Y exp(j omega t))`` of the linear prediction (same phase reference, t = 0 at a
     rising zero of the drive).
+
+    Parameters
+    ----------
+    result : Check
+        The check the point belongs to.
+    plant : Plant
+        The plant checked.
+    point : Point
+        A solved point of ``result``.
+    periods : int
+        Periods to show.
+    samples : int
+        Samples per period.
+
     """
     if point.steady is None:
         raise ValueError("time_history: the point has no periodic steady state (contact or not solved)")
