@@ -73,7 +73,7 @@ def info(model: Case | Plant) -> dict:
             "pressure_ratio": float(bearing.pressure_ratio(plant.pad, h0)),
             "load_N": float(bearing.load(plant.pad, h0)),
             "beta": float(bearing.beta(plant.pad, h0)),
-            "effective_area_m2": plant.pad.effective_area,
+            "effective_area_m2": float(plant.pad.effective_area),
         },
         "nominal_force_N": nominal_force(case),
         "nominal_force_convention": "blocked-coil force Gamma*A_m*e_d/R of the horizontal driver",
@@ -120,7 +120,7 @@ def bode(model: Case | Plant) -> tuple[dict, dict]:
         "drive_V": e_d,
         "peaks": table(pk),
         "peaks_vertical_drive": table(pv),
-        "band_hz": [omega[0] / (2 * np.pi), omega[-1] / (2 * np.pi)],
+        "band_hz": [float(omega[0] / (2 * np.pi)), float(omega[-1] / (2 * np.pi))],
     }
     return data, {"lin": lin, "omega": omega, "response": h, "peaks": pk, "peaks_v": pv}
 
