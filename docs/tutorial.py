@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import xtalk
-from xtalk import convert, diagnose, measurement, model, plots, sweep
+from xtalk import convert, diagnose, measurement, model, plots
 
 OUT = Path(os.environ.get("XTALK_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="xtalk-tutorial-"))
 OUT.mkdir(parents=True, exist_ok=True)
@@ -41,7 +41,11 @@ print(G.name, G.overrides)  # afl+bearing_h0 {'bearing.h0': '50um'}
 unit = convert.channel_unit(G, "a_v_edge", "e_h")  # '(m/s^2)/V'
 omega = 2 * np.pi * np.logspace(1, 3, 400)
 cplt = control.bode_plot(
-    G["a_v_edge", "e_h"], omega, Hz=True, magnitude_label=f"|a_v_edge / e_h| [{unit}]", title=f"{G.name}: a_v_edge / e_h"
+    G["a_v_edge", "e_h"],
+    omega,
+    Hz=True,
+    magnitude_label=f"|a_v_edge / e_h| [{unit}]",
+    title=f"{G.name}: a_v_edge / e_h",
 )
 cplt.figure.savefig(OUT / "bode_crosstalk.png")
 
@@ -72,7 +76,7 @@ plots.mode_shape_figure(plant, pitch).savefig(OUT / "pitch_mode.png")
 # column is in its SI unit (`bearing.h0` in m).
 
 # %%
-result = xtalk.run_sweep(afl, [sweep.parse_axis("bearing.h0=30um:90um:31")])
+result = xtalk.run_sweep(afl, "bearing.h0=30um:90um:31")
 table = result.table()
 print(table[["bearing.h0", "v_peak_hz", "v_peak_mps2"]].iloc[::6])
 plots.sweep_figure(result, title="AFL, film thickness").savefig(OUT / "sweep_h0.png")
@@ -85,7 +89,7 @@ plots.sweep_figure(result, title="AFL, film thickness").savefig(OUT / "sweep_h0.
 # %%
 truth = afl.with_values({"effects.mount_pitch_compliance.stiffness": 5e6})
 f_meas = 2 * np.pi * np.linspace(10, 400, 400)
-measured = measurement.synthesize(model.linearize(model.assemble(truth)), f_meas, noise=0.01, seed=1)
+measured = measurement.synthesize(truth, f_meas, noise=0.01, seed=1)
 path = measurement.write_csv(measured, OUT / "measured.csv")
 target = diagnose.target_from_frf(measurement.load(path))
 found = xtalk.run_diagnosis(afl, target)

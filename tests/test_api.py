@@ -204,3 +204,15 @@ def test_plots_draw_on_given_axes_and_return_the_figure(afl):
         plots.bode_figure(bode["lin"], bode["omega"], bode["response"], "afl", ax=ax)
     plt.close("all")
     assert matplotlib.get_backend() == backend
+
+
+def test_sweep_takes_one_axis_or_its_text(afl):
+    from xtalk import sweep
+
+    by_text = xtalk.run_sweep(afl, "bearing.h0=40um:50um:3")
+    by_axis = xtalk.run_sweep(afl, sweep.parse_axis("bearing.h0=40um:50um:3"))
+    by_list = xtalk.run_sweep(afl, [sweep.parse_axis("bearing.h0=40um:50um:3")])
+    for r in (by_text, by_axis):
+        np.testing.assert_array_equal(r.table().to_numpy(), by_list.table().to_numpy())
+    with pytest.raises(InputError, match="axes"):
+        xtalk.run_sweep(afl, "bearing.h0=40um:50um:0")

@@ -68,14 +68,20 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .case import Case
+from .convert import as_linear
 from .errors import InputError
 from .frequency import frf
 from .model import INPUTS as _MODEL_INPUTS
-from .model import Linear
+from .model import Linear, Plant
 from .paper import PeakRow, peak_table
+
+if TYPE_CHECKING:  # control is slow to import; only to_frd needs it
+    import control
 
 __all__ = [
     "DEFAULT_CHANNELS",
@@ -799,7 +805,7 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
 
 
 def synthesize(
-    lin: Linear,
+    lin: Case | Plant | Linear | control.StateSpace,
     omega: np.ndarray,
     channels: Sequence[tuple[str, str]] | Sequence[str] | str = DEFAULT_CHANNELS,
     noise: float = 0.0,
@@ -817,8 +823,8 @@ def synthesize(
 
     Parameters
     ----------
-    lin : Linear
-        The linear model.
+    lin : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
     omega : numpy.ndarray
         Angular frequencies, positive and strictly increasing [rad/s].
     channels : sequence of (output, input) or "output/input" strings
@@ -837,6 +843,7 @@ def synthesize(
         <noise>, seed <seed>"``.
 
     """
+    lin = as_linear(lin, "synthesize")
     if not (math.isfinite(noise) and noise >= 0):
         raise InputError(f"noise: {noise!r}; expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
     omega = np.atleast_1d(np.asarray(omega, dtype=float))

@@ -954,6 +954,11 @@ class SweepResult:
         return frame
 
 
+def _many(items: Any, kind: type) -> Sequence:
+    """One item (an ``Axis``, a ``Distribution`` or its text) where a sequence is expected."""
+    return [items] if isinstance(items, (kind, str)) else items
+
+
 def grid_points(axes: Sequence[Axis]) -> np.ndarray:
     """Cartesian product of the axes' values, first axis slowest: (n_points, n_axes) [SI].
 
@@ -1002,8 +1007,8 @@ def run_sweep(
     ----------
     base : Case
         Case every point starts from.
-    axes : sequence of Axis
-        Swept keys (from :func:`parse_axis`).
+    axes : Axis, str or sequence of them
+        Swept keys (:func:`parse_axis`, or its text such as ``"bearing.h0=30um:90um:31"``).
     chunk : int, optional
         Points per chunk; default :func:`chunk_size`.
     scheduler : None, str or distributed.Client
@@ -1018,7 +1023,7 @@ def run_sweep(
         Chunks already computed (with the same chunk size), reused instead of recomputed.
 
     """
-    axes = tuple(axes)
+    axes = tuple(parse_axis(a, "axes") if isinstance(a, str) else a for a in _many(axes, Axis))
     points = prepare_sweep(base, axes)
     names = tuple(a.name for a in axes)
     size = chunk or chunk_size(base)
@@ -1356,8 +1361,9 @@ def run_montecarlo(
     ----------
     base : Case
         Case every sample starts from.
-    dists : sequence of Distribution
-        Toleranced keys (from :func:`parse_distribution`).
+    dists : Distribution, str or sequence of them
+        Toleranced keys (:func:`parse_distribution`, or its text such as
+        ``"bearing.h0=normal:45um:3um"``).
     samples : int
         Number of samples.
     seed : int
@@ -1368,7 +1374,7 @@ def run_montecarlo(
         As in :func:`run_sweep`.
 
     """
-    dists = tuple(dists)
+    dists = tuple(parse_distribution(d, "dists") if isinstance(d, str) else d for d in _many(dists, Distribution))
     x = draw(base, dists, samples, seed)
     names = tuple(d.name for d in dists)
     omega = grid(base)
