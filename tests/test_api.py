@@ -214,5 +214,7 @@ def test_sweep_takes_one_axis_or_its_text(afl):
     by_list = xtalk.run_sweep(afl, [sweep.parse_axis("bearing.h0=40um:50um:3")])
     for r in (by_text, by_axis):
         np.testing.assert_array_equal(r.table().to_numpy(), by_list.table().to_numpy())
+    assert by_text.table().attrs["units"]["bearing.h0"] == "m"
+    assert by_text.table().attrs["units"]["v_peak_mps2"] == "m/s^2"
     with pytest.raises(InputError, match="axes"):
         xtalk.run_sweep(afl, "bearing.h0=40um:50um:0")

@@ -945,12 +945,18 @@ class SweepResult:
         return np.asarray(self.metrics[metric]).reshape(self.shape)
 
     def table(self):  # -> pandas.DataFrame
-        """The table: one row per point, key columns (SI) then metric columns."""
+        """The table: one row per point, key columns (SI) then metric columns.
+
+        Metric columns carry their unit in the name (``v_peak_mps2``, ``h_peak_hz``,
+        ``ratio_peak`` is dimensionless); key columns are the dotted keys in their SI unit.
+        ``df.attrs["units"]`` gives the unit of every column.
+        """
         import pandas as pd
 
         frame = pd.DataFrame(self.points, columns=list(self.names))
         for name, values in self.metrics.items():
             frame[name] = values
+        frame.attrs["units"] = {**{n: spec(n).unit for n in self.names}, **{m: METRICS[m][0] for m in self.metrics}}
         return frame
 
 
@@ -1260,12 +1266,18 @@ class MonteCarloResult:
         return tuple(d.name for d in self.distributions)
 
     def table(self):  # -> pandas.DataFrame
-        """One row per sample: varied keys (SI) then metrics."""
+        """One row per sample: varied keys (SI) then metrics.
+
+        Metric columns carry their unit in the name (``v_peak_mps2``, ``h_peak_hz``,
+        ``ratio_peak`` is dimensionless); key columns are the dotted keys in their SI unit.
+        ``df.attrs["units"]`` gives the unit of every column.
+        """
         import pandas as pd
 
         frame = pd.DataFrame(self.samples, columns=list(self.names))
         for name, values in self.metrics.items():
             frame[name] = values
+        frame.attrs["units"] = {**{n: spec(n).unit for n in self.names}, **{m: METRICS[m][0] for m in self.metrics}}
         return frame
 
 
