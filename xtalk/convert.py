@@ -15,6 +15,7 @@ names, and :func:`channel_unit` gives a channel's unit such as ``(m/s^2)/V``.
 
 from __future__ import annotations
 
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -45,8 +46,6 @@ _SIGNAL_UNITS: dict[str, str] = {
 def _is_statespace(obj: Any) -> bool:
     # only look at python-control if it is already imported: a StateSpace cannot exist otherwise,
     # and importing control costs ~0.5 s
-    import sys
-
     control = sys.modules.get("control")
     return control is not None and isinstance(obj, control.StateSpace)
 
