@@ -45,7 +45,7 @@ _SIGNAL_UNITS: dict[str, str] = {
 
 def _is_statespace(obj: Any) -> bool:
     # only look at python-control if it is already imported: a StateSpace cannot exist otherwise,
-    # and importing control costs ~0.5 s
+    # and importing control is slow (it pulls in scipy.signal and matplotlib)
     control = sys.modules.get("control")
     return control is not None and isinstance(obj, control.StateSpace)
 
