@@ -412,6 +412,6 @@ def test_the_non_finite_culprit_is_the_key_that_matters_not_the_most_extreme():
     assert validate.model_is_finite(basic.with_values({"table.mass": 1e-250}))
     assert not validate.model_is_finite(bad)
     assert validate.culprits(bad, basic) == ["bearing.capillary_radius"]
-    with pytest.raises(InputError, match=r"^--set: .*bearing\.capillary_radius = 1e-80 m") as err:
+    with pytest.raises(InputError, match=r"^Case.with_values: .*bearing\.capillary_radius = 1e-80 m") as err:
         validate.require_finite_model(bad)
     assert "table.mass" not in str(err.value)

@@ -40,6 +40,23 @@ CASES_DIR = Path(str(resources.files("xtalk.cases")))
 
 #: Environment variable with extra case folders, searched after ``--cases-dir`` (``os.pathsep``-separated).
 CASES_ENV = "XTALK_CASES"
+__all__ = [
+    "CASES_DIR",
+    "CASES_ENV",
+    "SCHEMA",
+    "UNITS",
+    "Case",
+    "Spec",
+    "Value",
+    "available",
+    "display",
+    "is_shipped",
+    "load",
+    "parse_set",
+    "resolve",
+    "search_path",
+    "update_file",
+]
 
 #: Accepted spellings of each canonical unit and their factor to it.
 UNITS: dict[str, dict[str, float]] = {
@@ -213,20 +230,51 @@ class Case:
         return value  # type: ignore[return-value]
 
     def get(self, key: str) -> float | str:
-        """Value of a dotted key in its canonical unit."""
+        """Value of a dotted key in its canonical unit.
+
+        Parameters
+        ----------
+        key : str
+            Dotted key, e.g. ``bearing.h0``.
+
+        """
         return self.values[key].si
 
-    def with_values(self, overrides: Mapping[str, float | str], source: str = "--set") -> Case:
-        """Return a new case with some values replaced (values in canonical units)."""
+    def with_values(self, overrides: Mapping[str, float | str], source: str = "Case.with_values") -> Case:
+        """A new case with some values replaced.
+
+        Parameters
+        ----------
+        overrides : mapping of str to float or str
+            Dotted key -> value: a number in the key's SI unit (``5.2e-5``) or a string with one
+            of the key's units exactly as in case files (``"52um"``, ``"52 um"``, ``"0.052 mm"``).
+        source : str
+            Recorded as the values' source and named in error messages.
+
+        Returns
+        -------
+        Case
+            The new case (this one is unchanged).
+
+        Raises
+        ------
+        InputError
+            For an unknown key, a unit the key does not accept, or a value out of range.
+
+        """
         new = dict(self.values)
         changed = dict(self.overrides)
         for key, raw in overrides.items():
             spec = _spec(key, source)
-            si = _check(key, spec, raw, source)
+            value = raw
+            if isinstance(raw, str) and spec.check != "choice":
+                value = _number(key, spec, raw, f"{source}: {key} = {raw!r}")
+            si = _check(key, spec, value, source)
             shown = display(si, spec.unit)
             new[key] = Value(si, spec.unit, source, source, shown)
-            changed.pop(key, None)  # a key set twice is shown once, at its latest position and value
-            changed[key] = shown
+            if source != "effect":  # values an effect derives (model.assemble) are not the user's overrides
+                changed.pop(key, None)  # a key set twice is shown once, at its latest position and value
+                changed[key] = shown
         _check_relations(new, source)
         return Case(self.name, self.title, self.chain, MappingProxyType(new), tuple(changed.items()))
 
@@ -258,6 +306,24 @@ def display(value: float | str, unit: str) -> str:
     return f"{number:.6g}{'' if name == '1' else ' ' + name}"
 
 
+def _number(key: str, spec: Spec, text: str, where: str, example: str | None = None) -> float:
+    """A number with an optional unit of the key (``60e-6``, ``60um``) in the key's SI unit."""
+    factors = UNITS[spec.unit]
+    hint = example or f"{key}={_example(key, spec, None)}"
+    match = _NUMBER.match(text)
+    if not match:
+        raise InputError(
+            f"{where}: {text!r} is not a number; expected a number in [{spec.unit}] or one with a unit "
+            f"of {sorted(k for k in factors if k)}, e.g. {hint}."
+        )
+    number, unit = float(match.group(1)), (match.group(4) or "").strip()
+    if unit and unit not in factors:
+        raise InputError(
+            f"{where}: unit {unit!r} is not one of {sorted(k for k in factors if k)} for {key}; e.g. {hint}."
+        )
+    return number * factors.get(unit, 1.0)
+
+
 def _spec(key: str, where: str) -> Spec:
     if key.startswith("effects."):
         parts = key.split(".")
@@ -276,9 +342,9 @@ def _spec(key: str, where: str) -> Spec:
     if key not in SCHEMA:
         close = [k for k in SCHEMA if k.split(".")[-1] == key.split(".")[-1]]
         hint = f" Did you mean {close[0]!r}?" if close else ""
+        listing = "`xtalk info --keys`" if where.startswith("--") else "xtalk.case.SCHEMA"
         raise InputError(
-            f"{where}: unknown key {key!r}; expected one of the dotted names of the case schema "
-            f"(see `xtalk info --keys`).{hint}"
+            f"{where}: unknown key {key!r}; expected one of the dotted names of the case schema (see {listing}).{hint}"
         )
     return SCHEMA[key]
 
@@ -571,6 +637,14 @@ def parse_set(items: list[str] | None, base: Case | None = None) -> dict[str, fl
     (``bearing.h0=60e-6`` or ``bearing.h0=60um``). A key given twice is an error (it would
     otherwise silently be the last one). ``base`` (the case being overridden) supplies the example
     in the hint of a malformed value: its own value as written, e.g. ``bearing.h0=45.0um``.
+
+    Parameters
+    ----------
+    items : list of str or None
+        The option values, ``dotted.name=value`` each.
+    base : Case, optional
+        The case being overridden (for the hint's example).
+
     """
     out: dict[str, float | str] = {}
     for item in items or []:
@@ -584,20 +658,7 @@ def parse_set(items: list[str] | None, base: Case | None = None) -> dict[str, fl
         if spec.check == "choice":
             out[key] = text.strip()
             continue
-        match = _NUMBER.match(text)
-        if not match:
-            raise InputError(
-                f"--set {item!r}: {text!r} is not a number; expected a number in [{spec.unit}] or with a unit, "
-                f"e.g. --set {key}={_example(key, spec, base)}."
-            )
-        number, unit = float(match.group(1)), (match.group(4) or "").strip()
-        factors = UNITS[spec.unit]
-        if unit and unit not in factors:
-            raise InputError(
-                f"--set {item!r}: unit {unit!r} is not one of {sorted(k for k in factors if k)} for {key}; "
-                f"e.g. --set {key}={_example(key, spec, base)}."
-            )
-        out[key] = number * factors.get(unit, 1.0)
+        out[key] = _number(key, spec, text, f"--set {item!r}", f"--set {key}={_example(key, spec, base)}")
     return out
 
 
@@ -643,6 +704,16 @@ def update_file(path: Path, values: Mapping[str, float], source: str) -> None:
 
     Only ``key = { value = ..., unit = "...", source = "..." }`` lines are touched; the file is
     written to a temporary file and renamed, so a failure leaves the old file intact.
+
+    Parameters
+    ----------
+    path : Path
+        The case file.
+    values : mapping of str to float
+        Dotted key -> new value in the key's SI unit.
+    source : str
+        Written as the new values' source.
+
     """
     lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
     section = ""

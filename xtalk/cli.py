@@ -30,6 +30,8 @@ import numpy as np
 
 from .errors import InputError
 
+__all__ = ["build_parser", "main"]
+
 REPORTS = Path("reports")
 
 
@@ -67,7 +69,7 @@ def _load(args: argparse.Namespace):
 
     c = case.load(args.case, args.cases_dir)
     overrides = case.parse_set(args.overrides, c)
-    c = c.with_values(overrides) if overrides else c
+    c = c.with_values(overrides, source="--set") if overrides else c
     validate.require_finite_model(c)
     budget.check_grid(c, force=getattr(args, "force_large", False))
     args.loaded_case = c  # what _emit and _outdir describe: the case as computed, overrides included
@@ -1263,6 +1265,21 @@ _PATH_ERRNOS = frozenset(
 )
 
 
+def _use_agg() -> None:
+    """Draw into files with the non-interactive Agg backend, whatever the user's default.
+
+    The library never touches the backend (a notebook's inline plots must keep working); the
+    command selects it. Before matplotlib is imported the environment variable is enough (and
+    costs nothing for commands that draw nothing); after, ``matplotlib.use`` switches.
+    """
+    import os
+
+    if "matplotlib" in sys.modules:
+        sys.modules["matplotlib"].use("Agg")
+    else:
+        os.environ["MPLBACKEND"] = "Agg"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI and return its exit code.
 
@@ -1270,7 +1287,19 @@ def main(argv: list[str] | None = None) -> int:
     on stderr naming it and the expected form); 130 interrupted (Ctrl-C; finished chunks of a sweep or
     Monte Carlo are kept for resuming, files are written atomically so none is left half-written);
     1 an internal failure on valid input (please report it) or a failed write (disk full).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code.
+
     """
+    _use_agg()
     try:
         args = build_parser().parse_args(argv)
         _check_outputs(args)

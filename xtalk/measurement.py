@@ -74,14 +74,38 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .case import Case
+from .convert import as_linear
 from .errors import InputError
 from .frequency import frf
 from .model import INPUTS as _MODEL_INPUTS
-from .model import Linear
+from .model import Linear, Plant
 from .paper import PeakRow, peak_table
+
+if TYPE_CHECKING:  # control is slow to import; only to_frd needs it
+    import control
+
+__all__ = [
+    "DEFAULT_CHANNELS",
+    "INPUTS",
+    "OUTPUTS",
+    "OUTPUT_UNITS",
+    "UNIT_SPELLINGS",
+    "Measurement",
+    "load",
+    "load_any",
+    "parse_channels",
+    "read_csv",
+    "read_uff",
+    "synthesize",
+    "unit_for",
+    "write_csv",
+    "write_uff",
+]
 
 #: Output names of the linear model (the names of ``xtalk.model.linearize(...).outputs``, kept in sync by a test).
 OUTPUTS: tuple[str, ...] = (
@@ -132,7 +156,14 @@ _OUTPUT_SPELLINGS = {"m/s^2": ("m/s^2", "m/s²", "m/s2"), "A": ("A",), "N": ("N"
 
 
 def unit_for(output: str) -> str:
-    """Canonical FRF unit of an output per input volt, e.g. ``(m/s^2)/V`` for ``a_v_edge``."""
+    """Canonical FRF unit of an output per input volt, e.g. ``(m/s^2)/V`` for ``a_v_edge``.
+
+    Parameters
+    ----------
+    output : str
+        Output name, e.g. ``a_v_edge``.
+
+    """
     num = OUTPUT_UNITS[output[0]]
     return f"({num})/V" if "/" in num else f"{num}/V"
 
@@ -195,14 +226,60 @@ class Measurement:
         return tuple(f"{o}/{i}" for o, i in self.channels)
 
     def channel(self, output: str, input: str) -> int:
-        """Column index of channel (output, input) in ``response``."""
+        """Column index of channel (output, input) in ``response``.
+
+        Parameters
+        ----------
+        output : str
+            Output name, e.g. ``a_v_edge``.
+        input : str
+            Input name, e.g. ``e_h``.
+
+        Returns
+        -------
+        int
+            The column.
+
+        """
         return self.channels.index((output, input))
+
+    def to_frd(self):  # -> control.FrequencyResponseData (python-control is imported only here)
+        """The measurement as a python-control ``FrequencyResponseData``.
+
+        Returns
+        -------
+        control.FrequencyResponseData
+            Axis order ``[output, input, frequency]`` over the measured outputs and inputs (in
+            :data:`OUTPUTS` / :data:`INPUTS` order), ``omega`` in rad/s; a channel that was not
+            measured is NaN. Named ``measured``; ``.units`` maps each signal to its SI unit and
+            ``.source`` is :attr:`source`. Magnitude-only data (``has_phase`` False) keep phase 0.
+
+        """
+        import control
+
+        outs = [o for o in OUTPUTS if any(c[0] == o for c in self.channels)]
+        ins = [i for i in INPUTS if any(c[1] == i for c in self.channels)]
+        data = np.full((len(outs), len(ins), self.omega.size), np.nan + 0j)
+        for k, (o, i) in enumerate(self.channels):
+            data[outs.index(o), ins.index(i)] = self.response[:, k]
+        frd = control.frd(data, np.asarray(self.omega, dtype=float), outputs=outs, inputs=ins, name="measured")
+        frd.units = {**{o: OUTPUT_UNITS[o[0]] for o in outs}, **dict.fromkeys(ins, "V")}
+        frd.source = self.source
+        return frd
 
 
 def parse_channels(spec: str | Sequence[str] | Sequence[tuple[str, str]], where: str = "channels") -> tuple:
     """Channels from ``"a_h_center/e_h,a_v_edge/e_h"``, a list of such strings, or (output, input) pairs.
 
     Raises :class:`InputError` naming ``where`` for an unknown or malformed channel.
+
+    Parameters
+    ----------
+    spec : str, sequence of str, or sequence of (str, str)
+        The channels.
+    where : str
+        Option or key named in error messages.
+
     """
     items = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
     result = []
@@ -573,6 +650,11 @@ def read_uff(path: str | Path) -> Measurement:
     Function type 4 data-sets are the channels, function type 6 data-sets their coherence; other
     data-sets (geometry, units) are ignored. All channels must share one frequency axis.
 
+    Parameters
+    ----------
+    path : str or Path
+        The UFF file.
+
     Raises
     ------
     InputError
@@ -765,7 +847,14 @@ def _is_peak_table(path: Path) -> bool:
 
 
 def load(path: str | Path) -> Measurement:
-    """Read a full FRF, dispatching on the extension: ``.csv``, ``.uff`` or ``.unv``."""
+    """Read a full FRF, dispatching on the extension: ``.csv``, ``.uff`` or ``.unv``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The measurement file.
+
+    """
     path = Path(path)
     ext = path.suffix.lower()
     if ext == ".csv":
@@ -780,6 +869,12 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
 
     A peak table is read by :func:`xtalk.paper.peak_table` and checked here for known channel and
     input names.
+
+    Parameters
+    ----------
+    path : str or Path
+        The measurement file.
+
     """
     path = Path(path)
     if path.suffix.lower() != ".csv" or not _is_peak_table(path):
@@ -791,7 +886,7 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
 
 
 def synthesize(
-    lin: Linear,
+    lin: Case | Plant | Linear | control.StateSpace,
     omega: np.ndarray,
     channels: Sequence[tuple[str, str]] | Sequence[str] | str = DEFAULT_CHANNELS,
     noise: float = 0.0,
@@ -809,8 +904,8 @@ def synthesize(
 
     Parameters
     ----------
-    lin : Linear
-        The linear model.
+    lin : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
     omega : numpy.ndarray
         Angular frequencies, positive and strictly increasing [rad/s].
     channels : sequence of (output, input) or "output/input" strings
@@ -829,6 +924,7 @@ def synthesize(
         <noise>, seed <seed>"``.
 
     """
+    lin = as_linear(lin, "synthesize")
     if not (math.isfinite(noise) and noise >= 0):
         raise InputError(f"noise: {noise!r}; expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
     omega = np.atleast_1d(np.asarray(omega, dtype=float))

@@ -19,6 +19,7 @@ MEASURED_DIR = CASES_DIR / "measured"
 TABLES_FILE = MEASURED_DIR / "tsukui2010_tables.csv"
 #: Prefix that names a shipped data set instead of a path: ``paper:tsukui2010``.
 SHIPPED_PREFIX = "paper:"
+__all__ = ["MEASURED_DIR", "SHIPPED_PREFIX", "TABLES_FILE", "PeakRow", "measured_path", "model_rows", "peak_table"]
 _COLUMNS = ("row", "case", "input", "channel", "freq_hz", "accel_mps2", "drive_V")
 
 
@@ -87,6 +88,11 @@ def peak_table(path: Path = TABLES_FILE) -> list[PeakRow]:
     to the model (:data:`xtalk.measurement.OUTPUTS`, :data:`xtalk.measurement.INPUTS`), and each
     (row, case, input, channel) appear once.
 
+    Parameters
+    ----------
+    path : Path
+        The peak-table file.
+
     Raises
     ------
     InputError
@@ -150,7 +156,14 @@ def peak_table(path: Path = TABLES_FILE) -> list[PeakRow]:
 
 
 def model_rows(path: Path = TABLES_FILE) -> dict[str, dict[str, PeakRow]]:
-    """Published model peaks by case name and channel (basic, afl, oft)."""
+    """Published model peaks by case name and channel (basic, afl, oft).
+
+    Parameters
+    ----------
+    path : Path
+        The peak-table file.
+
+    """
     out: dict[str, dict[str, PeakRow]] = {}
     for r in peak_table(path):
         if r.case:
