@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from xtalk import case
@@ -85,7 +86,7 @@ def test_crosstalk_json_contract(capsys, tmp_path):
     assert code == 0
     data = json.loads(out)
     assert 0 < data["peak_ratio"] < 10 and 5 <= data["peak_ratio_freq_hz"] <= 200
-    assert data["vertical_drive"]["peak_ratio"] < 1e-9  # symmetric table
+    assert data["vertical_drive"]["zero_by_symmetry"] and data["vertical_drive"]["peak_ratio"] is None  # centred pads
 
 
 def test_cases_lists_the_paper_cases(capsys):
@@ -184,3 +185,43 @@ def test_bad_input_through_the_console_script_has_no_traceback():
     )
     assert proc.returncode == 2
     assert "table.mass" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_symmetric_table_reports_structural_zeros(capsys, tmp_path):
+    """Force line through the mass centre: no peak, no ratio, no curve of rounding noise."""
+    sym = ["--case", "afl", "--set", "geometry.force_height=-5mm", "--out", str(tmp_path)]
+    code, out, _ = run(capsys, "crosstalk", *sym, "--json")
+    data = json.loads(out)
+    assert code == 0
+    for part in (data, data["vertical_drive"]):
+        assert part["zero_by_symmetry"] is True and part["reason"] == "no coupling: zero by symmetry"
+        assert part["peak_ratio"] is None and part["peak_ratio_freq_hz"] is None and part["exceeds_limit_hz"] == []
+    code, out, _ = run(capsys, "crosstalk", *sym, "--no-plots")
+    assert code == 0 and "worst" not in out and out.count("no coupling: zero by symmetry") == 2
+    code, out, _ = run(capsys, "bode", *sym, "--no-plots")
+    rows = [ln for ln in out.splitlines() if "zero by symmetry" in ln]
+    assert code == 0 and [r.split()[:2] for r in rows] == [["a_v_edge", "e_h"], ["a_h_center", "e_v"]]
+    # the basic case keeps its cross-talk numbers: nothing structurally zero among the paper's channels
+    code, out, _ = run(capsys, "crosstalk", "--case", "basic", "--json", "--no-plots")
+    data = json.loads(out)
+    assert data["zero_by_symmetry"] is False and data["peak_ratio"] > 0.1
+    assert data["vertical_drive"]["zero_by_symmetry"] is True  # centred base pads
+
+
+def test_figures_draw_no_rounding_noise_for_zero_channels(paper_cases):
+    from xtalk import plots, summary
+
+    c = paper_cases["afl"].with_values({"geometry.force_height": -0.005})
+    _, arrays = summary.crosstalk_summary(c)
+    fig = plots.crosstalk_figure(arrays["results"], c.title)
+    for ax in fig.axes:
+        assert ax.get_lines() == [] and [t.get_text() for t in ax.texts] == ["no coupling: zero by symmetry"]
+    _, b = summary.bode(c)
+    fig = plots.bode_figure(b["lin"], b["omega"], b["response"], c.title)
+    empty = [ax for ax in fig.axes if not ax.get_lines()]
+    assert len(empty) == 4 and all(ax.texts[0].get_text() == "no coupling: zero by symmetry" for ax in empty)
+    amps = {n: np.abs(b["response"][:, b["lin"].output(n), 0]) for n in ("a_h_center", "a_v_edge")}
+    fig = plots.paper_figure(b["omega"], amps, b["peaks"], c.title, 0.02)
+    assert len(fig.axes[0].get_lines()) == 2  # the a_h_center curve and its peak marker only
+    assert any("zero by symmetry" in t.get_text() for t in fig.axes[0].texts)
+    plots.plt.close("all")

@@ -69,3 +69,79 @@ def test_modes_agree_with_poles_and_energy(paper_cases):
         assert np.min(np.abs(poles - m.eigenvalue)) < 1e-9 * abs(m.eigenvalue)
     pitch = [m for m in ms if m.dominant == "pitch"]
     assert pitch and pitch[0].freq_hz == pytest.approx(60, abs=3)
+
+
+# --------------------------------------------------------------------------- structural zeros
+
+
+def _zero_names(c):
+    from xtalk.frequency import structural_zeros
+
+    lin = linearize(assemble(c))
+    z = structural_zeros(lin, frf(lin, grid(c)))
+    return {f"{o}/{i}" for a, o in enumerate(lin.outputs) for b, i in enumerate(lin.inputs) if z[a, b]}
+
+
+def _symmetric(paper_cases):
+    """Force line through the mass centre (AFL's shift undone by the height), base pads centred."""
+    afl = paper_cases["afl"]
+    assert afl["geometry.force_line_shift"] != 0 and afl["geometry.base_pad_offset"] == 0
+    return afl.with_values({"geometry.force_height": -afl["geometry.force_line_shift"]})
+
+
+def test_structural_zeros_of_the_symmetric_table(paper_cases):
+    zero = _zero_names(_symmetric(paper_cases))
+    # no pitch moment from either driver: both paper cross channels and the pitch-only film closings vanish
+    assert {"a_v_edge/e_h", "a_h_center/e_v", "d_base_left/e_h", "d_base_right/e_h"} <= zero
+    assert not zero & {"a_h_center/e_h", "a_v_edge/e_v", "i_h/e_h", "i_v/e_v"}  # the direct channels stay
+
+
+def test_structural_zeros_of_the_basic_case(paper_cases):
+    zero = _zero_names(paper_cases["basic"])
+    assert not zero & {"a_h_center/e_h", "a_v_edge/e_h"}  # the paper's channels couple
+    # the centred base pads: vertical drive moves nothing horizontal
+    assert {"a_h_center/e_v", "i_h/e_v", "f_h/e_v", "d_side_upper/e_v", "d_side_lower/e_v"} <= zero
+    # and the decision can fail: off-centre pads, or a force-line arm of 1 um, make real coupling
+    assert "a_h_center/e_v" not in _zero_names(paper_cases["basic"].with_values({"geometry.base_pad_offset": 0.01}))
+    assert "a_v_edge/e_h" not in _zero_names(paper_cases["basic"].with_values({"geometry.force_height": 1e-6}))
+
+
+def test_zero_channels_have_no_peak_and_no_ratio(paper_cases):
+    from xtalk.frequency import peaks
+
+    c = _symmetric(paper_cases)
+    lin = linearize(assemble(c))
+    w = grid(c)
+    h = frf(lin, w)
+    pk = peaks(lin, w, 0.02, "e_h", response=h)
+    assert pk["a_v_edge"].zero_by_symmetry and np.isnan(pk["a_v_edge"].omega) and pk["a_v_edge"].amplitude == 0
+    assert not pk["a_h_center"].zero_by_symmetry and pk["a_h_center"].amplitude > 1
+    for inp in ("e_h", "e_v"):
+        ct = crosstalk(lin, w, 0.45, inp, response=h)
+        assert ct.zero_by_symmetry and ct.exceeded_hz == []
+    afl = linearize(assemble(paper_cases["afl"]))
+    assert not crosstalk(afl, w, 0.45, "e_h", response=frf(afl, w)).zero_by_symmetry  # AFL's lever arm couples
+
+
+def test_bode_summary_peaks_are_frequency_peaks(paper_cases):
+    from xtalk import summary
+    from xtalk.frequency import peaks
+
+    for name in ("basic", "oft"):
+        c = paper_cases[name]
+        data, _ = summary.bode(c)
+        lin = linearize(assemble(c))
+        for key, inp in (("peaks", "e_h"), ("peaks_vertical_drive", "e_v")):
+            ref = peaks(lin, grid(c), c["drive.level"], inp)
+            for ch, p in ref.items():
+                entry = data[key][ch]
+                if p.zero_by_symmetry:
+                    assert entry == {
+                        "freq_hz": None,
+                        "accel_mps2": None,
+                        "zero_by_symmetry": True,
+                        "reason": "no coupling: zero by symmetry",
+                    }
+                else:
+                    assert entry == {"freq_hz": p.freq_hz, "accel_mps2": p.amplitude, "zero_by_symmetry": False}
+        assert data["peaks_vertical_drive"]["a_h_center"]["zero_by_symmetry"]  # basic and OFT: centred pads

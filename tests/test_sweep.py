@@ -52,7 +52,7 @@ def test_paper_cases_are_points_of_the_h0_force_height_map(paper_cases):
             ref = data["peaks" if inp == "e_h" else "peaks_vertical_drive"][out]
             amp = result.metrics[f"{prefix}_peak_mps2"][p]
             if prefix == "vd_h":  # structurally zero: peak location is round-off, amplitude ~0
-                assert abs(amp) < ZERO_CHANNEL_ABS_TOL and abs(ref["accel_mps2"]) < ZERO_CHANNEL_ABS_TOL
+                assert abs(amp) < ZERO_CHANNEL_ABS_TOL and ref["zero_by_symmetry"] and ref["accel_mps2"] is None
                 continue
             assert amp == pytest.approx(ref["accel_mps2"], rel=PEAK_AMP_REL_TOL), (name, prefix)
             assert result.metrics[f"{prefix}_peak_hz"][p] == pytest.approx(ref["freq_hz"], rel=PEAK_FREQ_REL_TOL)

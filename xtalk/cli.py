@@ -181,8 +181,10 @@ def _peak_lines(data: dict) -> list[str]:
     lines = [f"{'channel':<12} {'drive':<5} {'peak [Hz]':>10} {'peak [m/s^2]':>13}"]
     for key, inp in (("peaks", "e_h"), ("peaks_vertical_drive", "e_v")):
         for name, p in data[key].items():
-            freq = "—" if p["freq_hz"] is None else f"{p['freq_hz']:.2f}"
-            lines.append(f"{name:<12} {inp:<5} {freq:>10} {p['accel_mps2']:>13.4f}")
+            if p.get("zero_by_symmetry"):
+                lines.append(f"{name:<12} {inp:<5} {'—':>10} {'—':>13}  {p['reason']}")
+            else:
+                lines.append(f"{name:<12} {inp:<5} {p['freq_hz']:>10.2f} {p['accel_mps2']:>13.4f}")
     return lines
 
 
@@ -231,13 +233,19 @@ def cmd_crosstalk(args: argparse.Namespace) -> int:
 
         files.append(plots.save(plots.crosstalk_figure(arrays["results"], c.heading), out / "crosstalk.png"))
     data["files"] = [str(f) for f in files]
-    v = data["vertical_drive"]
+
+    def worst(part: dict, ratio: str) -> str:
+        if part["zero_by_symmetry"]:
+            return f"{ratio}: {part['reason']}"
+        return (
+            f"worst {ratio} = {part['peak_ratio']:.4g} at {part['peak_ratio_freq_hz']:.2f} Hz; "
+            f"above the limit in {_bands(part['exceeds_limit_hz'])}"
+        )
+
     text = [
         f"case {c.name}: cross-axis ratio limit {data['limit']:g}",
-        f"horizontal drive: worst |a_v_edge|/|a_h_center| = {data['peak_ratio']:.4g} at {data['peak_ratio_freq_hz']:.2f} Hz; "
-        f"above the limit in {_bands(data['exceeds_limit_hz'])}",
-        f"vertical drive:   worst |a_h_center|/|a_v_edge| = {v['peak_ratio']:.4g} at {v['peak_ratio_freq_hz']:.2f} Hz; "
-        f"above the limit in {_bands(v['exceeds_limit_hz'])}",
+        f"horizontal drive: {worst(data, '|a_v_edge|/|a_h_center|')}",
+        f"vertical drive:   {worst(data['vertical_drive'], '|a_h_center|/|a_v_edge|')}",
         *[f"wrote {f}" for f in files],
     ]
     _emit(args, data, "\n".join(text))
@@ -266,6 +274,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
         defl = {
             f"forced, e_h at {p.freq_hz:.1f} Hz\n({name} peak)": frequency.deflection(lin, p.omega)[: plant.n_dof]
             for name, p in pk.items()
+            if not p.zero_by_symmetry
         }
         files.append(plots.save(plots.modes_figure(plant, band, defl, c.heading), out / "modes.png"))
     data["files"] = [str(f) for f in files]
@@ -489,12 +498,11 @@ def cmd_report(args: argparse.Namespace) -> int:
         "report": rep.name,
         "html": str(html),
         "pdf": str(pdf),
-        "sections": [{"title": s.title, "available": s.available} for s in rep.sections],
+        "sections": [{"title": s.title, "available": s.available, "needs": s.needs} for s in rep.sections],
         **rep.data,
     }
-    missing = [s.title for s in rep.sections if not s.available]
     text = [f"wrote {html}", f"wrote {pdf}"]
-    text += [f"not available in this version: {', '.join(missing)}"] if missing else []
+    text += [f"section {s.title!r} is empty: run with {s.needs}" for s in rep.sections if not s.available]
     _emit(args, data, "\n".join(text))
     return 0
 
@@ -563,7 +571,7 @@ def cmd_check(args: argparse.Namespace) -> int:
             raise InputError(f"--at: expected FREQ_HZ,LEVEL (two positive numbers), got {args.at!r}.")
         spot_at = (at[0], at[1])
     total = len(freqs) * len(set(levels))
-    bar = _Progress("check", "points", not args.no_progress and total > 1)
+    bar = _Progress("check", "points", False if args.no_progress or total <= 1 else None)
     try:
         result = timedomain.check(c, freqs, levels, drive_input=args.drive, spot_at=spot_at, progress=bar)
     finally:
@@ -624,7 +632,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     ]
     for f in result.freqs_hz:
         gaps = [p.min_gap_m for p in result.by_frequency(f) if np.isfinite(p.min_gap_m)]
-        cells = [f"{v:>8.3g}" if v is not None else f"{top:>8}" for v in (v1[f], v5[f])]
+        low = f"< {min(result.levels):g}"  # 0.0: contact (or no steady state) already at the lowest level
+        cells = [f"{top:>8}" if v is None else f"{low:>8}" if v == 0 else f"{v:>8.3g}" for v in (v1[f], v5[f])]
         lines.append(f"{f:>8.2f} {cells[0]} {cells[1]} {min(gaps) * 1e6:>12.2f}")
     if result.spot is not None:
         s = result.spot
@@ -641,15 +650,22 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 class _Progress:
-    """A one-line progress bar on stderr (CLI only); silent when disabled."""
+    """A one-line progress bar on stderr (CLI only); silent when disabled.
 
-    def __init__(self, label: str, unit: str, enabled: bool) -> None:
+    ``enabled=None``: only when stderr is a terminal (a bar in a log file or a pipe is noise).
+    The remaining time is shown once a first step has finished in this run (before that there is
+    no rate to extrapolate).
+    """
+
+    def __init__(self, label: str, unit: str, enabled: bool | None = None) -> None:
         import time
 
-        self.label, self.unit, self.enabled = label, unit, enabled
+        self.label, self.unit = label, unit
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
         self.start = time.perf_counter()
         self.first: int | None = None
         self.shown = False
+        self.width = 0
 
     def __call__(self, done: int, total: int) -> None:
         import time
@@ -660,14 +676,15 @@ class _Progress:
             self.first = done  # resumed chunks do not count towards the rate
         elapsed = time.perf_counter() - self.start
         fresh = done - self.first
-        eta = (total - done) * elapsed / fresh if fresh > 0 else float("nan")
+        eta = f", ETA {(total - done) * elapsed / fresh:.1f} s" if fresh > 0 else ""
         width = 30
         filled = int(width * done / max(total, 1))
         bar = "#" * filled + "-" * (width - filled)
-        sys.stderr.write(
-            f"\r{self.label} [{bar}] {100 * done / max(total, 1):5.1f}% {done}/{total} {self.unit}, "
-            f"{elapsed:.1f} s, ETA {eta:.1f} s "
+        line = (
+            f"{self.label} [{bar}] {100 * done / max(total, 1):5.1f}% {done}/{total} {self.unit}, {elapsed:.1f} s{eta}"
         )
+        self.width = max(self.width, len(line))
+        sys.stderr.write("\r" + line.ljust(self.width))  # spaces cover the rest of a longer previous line
         sys.stderr.flush()
         self.shown = True
 
@@ -769,8 +786,8 @@ def _si(value: float, unit: str) -> str:
     return f"{value:.4g} {unit}"
 
 
-def _progress_enabled(args: argparse.Namespace) -> bool:
-    return sys.stderr.isatty() if args.progress is None else args.progress
+def _progress_enabled(args: argparse.Namespace) -> bool | None:
+    return args.progress  # None: when stderr is a terminal
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:

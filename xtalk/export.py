@@ -30,9 +30,11 @@ Three formats, each written atomically (temporary file in the target folder, the
 
 ``csv``
     The FRF of the linear model on the case's analysis band (``analysis.fmin`` .. ``analysis.fmax``,
-    ``analysis.points``): column ``freq_hz`` then, for every output and input, the real and imaginary
-    part of H[output, input] (column ``re(output/input) [unit]``) in output unit per volt, written with 17 significant digits so the
-    numbers round-trip exactly. Comment lines start with ``#``.
+    ``analysis.points``) for every output and input, in the one CSV layout of xtalk, the layout of
+    measured FRFs (:mod:`xtalk.measurement`, the same writer as ``xtalk frf --csv``): ``# units:``
+    (one unit per channel) and ``# source:`` comment lines, a header ``freq_hz,<output>/<input>:re,
+    <output>/<input>:im,...``, one row per frequency with 17 significant digits (re/im round-trip
+    exactly). ``xtalk.measurement.load`` and ``pandas.read_csv(path, comment="#")`` read it back.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ from . import __version__
 from .case import Case
 from .errors import InputError
 from .frequency import frf, grid
+from .measurement import Measurement, unit_for
+from .measurement import write_csv as write_measurement_csv
 from .model import DOF_UNITS, DOFS, Linear, assemble, linearize
 
 FORMATS = ("mat", "npz", "csv")
@@ -198,28 +202,20 @@ def write_npz(lin: Linear, path: Path, case_name: str = "") -> Path:
     return _atomic(path, write)
 
 
-def frf_table(lin: Linear, omega: np.ndarray) -> tuple[list[str], np.ndarray]:
-    """Column names and values of the FRF table (``freq_hz``, then Re/Im of every channel)."""
+def frf_measurement(lin: Linear, omega: np.ndarray, case_name: str = "") -> Measurement:
+    """The model's FRF on ``omega`` [rad/s] for every output and input, as a :class:`Measurement`."""
     h = frf(lin, omega)
-    names = ["freq_hz"]
-    cols = [omega / (2 * np.pi)]
-    for i, out in enumerate(lin.outputs):
-        for j, inp in enumerate(lin.inputs):
-            u = lin.output_units[i]
-            unit = f"({u})/{INPUT_UNIT}" if "/" in u else f"{u}/{INPUT_UNIT}"
-            names += [f"re({out}/{inp}) [{unit}]", f"im({out}/{inp}) [{unit}]"]
-            cols += [h[:, i, j].real, h[:, i, j].imag]
-    return names, np.column_stack(cols)
+    channels = tuple((out, inp) for out in lin.outputs for inp in lin.inputs)
+    response = h.reshape(omega.size, -1)  # output-major, as ``channels``
+    source = f"xtalk {__version__}: linear model FRF of case {case_name}, every output per input volt"
+    return Measurement(omega, channels, response, True, None, source, tuple(unit_for(o) for o, _ in channels))
 
 
 def write_csv(lin: Linear, omega: np.ndarray, path: Path, case_name: str = "") -> Path:
-    """Write the FRF on ``omega`` [rad/s] as CSV (frequencies in Hz in the first column)."""
-    names, table = frf_table(lin, omega)
-    header = (
-        f"xtalk {__version__} FRF of case {case_name}: H[output,input] of the linear model, "
-        "real and imaginary parts in output unit per volt of drive\n" + ",".join(names)
-    )
-    return _atomic(path, lambda tmp: np.savetxt(tmp, table, delimiter=",", fmt="%.17g", header=header, comments="# "))
+    """Write the FRF on ``omega`` [rad/s] as CSV in the layout of measured FRFs (:func:`xtalk.measurement.write_csv`)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_measurement_csv(frf_measurement(lin, np.asarray(omega, dtype=float), case_name), path)
 
 
 def export(case: Case, fmt: str, path: Path) -> Path:

@@ -15,9 +15,17 @@ from .case import Case
 from .model import Linear, assemble, linearize
 
 PAPER_CHANNELS = ("a_h_center", "a_v_edge")
-#: A channel whose largest response is below this fraction of the same output's largest response
-#: to any input is zero by symmetry; it has no peak [1].
+#: A channel is structurally zero ("zero by symmetry") when its largest response over the band is
+#: below this fraction of the larger of two scales: the same output's largest response to any
+#: input, and the same input's largest response at any output of the same unit. Why 1e-9: the
+#: modal FRF is accurate to about cond(V) * eps of a channel's scale, at most MODAL_COND_LIMIT *
+#: 2.2e-16 = 2.2e-10 (the solve is exact to ~1e-15), so rounding noise stays below it; a physical
+#: coupling stays far above it (the basic case's e_h -> a_v_edge peak is proportional to the
+#: force-line lever arm, 2.9e-5 of the scale per µm of arm, so 1e-9 is an arm of 3e-11 m, while
+#: the symmetric table's rounding noise is ~1e-14 of the scale) [1].
 ZERO_CHANNEL_REL = 1e-9
+#: What reports, tables and JSON say for a structurally zero channel.
+ZERO_REASON = "no coupling: zero by symmetry"
 
 
 #: Above this eigenvector condition number (after balancing) the modal FRF falls back to the
@@ -78,6 +86,38 @@ def _residues(lin: Linear) -> tuple[np.ndarray, np.ndarray] | None:
     return lam, r
 
 
+def structural_zeros(lin: Linear, response: np.ndarray) -> np.ndarray:
+    """Which channels are zero by symmetry (structurally zero) on the evaluated band.
+
+    A channel (output, input) is structurally zero when its largest magnitude over the band is at
+    most :data:`ZERO_CHANNEL_REL` times the larger of the same output's largest response to any
+    input and the same input's largest response at any output of the same unit. Comparing with
+    both scales keeps the decision independent of units and of which side of the channel is
+    weak; its "response" is rounding noise at an arbitrary frequency and must not be reported as
+    a peak or a ratio.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model (its output units group the outputs).
+    response : numpy.ndarray
+        FRF from :func:`frf`, shape (n_omega, n_outputs, n_inputs).
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean array (n_outputs, n_inputs), True for structurally zero channels.
+
+    """
+    mag = np.abs(response).max(axis=0)
+    scale = np.repeat(mag.max(axis=1, keepdims=True), mag.shape[1], axis=1)
+    units = np.asarray(lin.output_units)
+    for u in set(lin.output_units):
+        rows = units == u
+        scale[rows] = np.maximum(scale[rows], mag[rows].max(axis=0))
+    return mag <= ZERO_CHANNEL_REL * scale
+
+
 def grid(case: Case) -> np.ndarray:
     """The case's analysis band as angular frequencies [rad/s]."""
     return 2 * np.pi * np.linspace(case["analysis.fmin"], case["analysis.fmax"], int(case["analysis.points"]))
@@ -104,6 +144,11 @@ class Peak:
     input: str
     omega: float
     amplitude: float
+
+    @property
+    def zero_by_symmetry(self) -> bool:
+        """True for a structurally zero channel (:func:`structural_zeros`): no peak, no amplitude."""
+        return bool(np.isnan(self.omega))
 
     @property
     def freq_hz(self) -> float:
@@ -165,12 +210,13 @@ def peaks(
     """
     h = frf(lin, omega) if response is None else response
     inp = lin.input(input_name)
+    zero = structural_zeros(lin, h)
     result = {}
     for name in outputs:
         out = lin.output(name)
         mag = np.abs(h[:, out, inp])
-        if mag.max() <= ZERO_CHANNEL_REL * np.abs(h[:, out, :]).max():
-            # zero by symmetry: its "maximum" would be rounding noise at an arbitrary frequency
+        if zero[out, inp]:
+            # its "maximum" would be rounding noise at an arbitrary frequency
             result[name] = Peak(name, input_name, float("nan"), 0.0)
             continue
         w, peak = _refine(lin, out, inp, omega, mag)
@@ -196,6 +242,9 @@ class CrossTalk:
         Cross-axis ratio |a_cross| / |a_test| [1].
     limit : float
         Allowed cross-axis ratio [1].
+    zero_by_symmetry : bool
+        The cross channel is structurally zero (:func:`structural_zeros`): ``transfer`` and
+        ``ratio`` hold rounding noise only and are not reported.
 
     """
 
@@ -206,6 +255,7 @@ class CrossTalk:
     transfer: np.ndarray
     ratio: np.ndarray
     limit: float
+    zero_by_symmetry: bool = False
 
     @property
     def peak_index(self) -> int:
@@ -216,6 +266,8 @@ class CrossTalk:
     def exceeded_hz(self) -> list[tuple[float, float]]:
         """Frequency bands [Hz] where the ratio exceeds the limit, as (start, end) pairs."""
         over = self.ratio > self.limit
+        if self.zero_by_symmetry:
+            return []
         bands, start = [], None
         f = self.omega / (2 * np.pi)
         for k, flag in enumerate(over):
@@ -242,7 +294,8 @@ def crosstalk(
     inp = lin.input(input_name)
     t = h[:, lin.output(cross), inp]
     ratio = np.abs(t) / np.maximum(np.abs(h[:, lin.output(test), inp]), np.finfo(float).tiny)
-    return CrossTalk(input_name, test, cross, np.asarray(omega), t, ratio, limit)
+    zero = bool(structural_zeros(lin, h)[lin.output(cross), inp])
+    return CrossTalk(input_name, test, cross, np.asarray(omega), t, ratio, limit, zero)
 
 
 def case_peaks(case: Case) -> dict[str, Peak]:

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from .frequency import CrossTalk, Peak
+from .frequency import ZERO_REASON, CrossTalk, Peak, structural_zeros
 from .model import Linear, Plant
 from .modes import Mode
 from .timedomain import Check, TimeHistory
@@ -37,15 +37,25 @@ def bode_figure(
     title: str,
     outputs: tuple[str, ...] = ("a_h_center", "a_v_edge"),
 ) -> Figure:
-    """Bode magnitude and phase of each acceleration output for both drive inputs."""
+    """Bode magnitude and phase of each acceleration output for both drive inputs.
+
+    A structurally zero channel (:func:`xtalk.frequency.structural_zeros`) is not drawn (its
+    "curve" would be rounding noise near -250 dB); its panels say so instead.
+    """
     f = omega / (2 * np.pi)
+    zero = structural_zeros(lin, response)
     fig, axes = plt.subplots(2 * len(outputs), len(lin.inputs), sharex=True, figsize=(10, 2.6 * len(outputs) * 2 / 1.5))
     for j, inp in enumerate(lin.inputs):
         for i, out in enumerate(outputs):
             h = response[:, lin.output(out), lin.input(inp)]
             mag, ph = axes[2 * i, j], axes[2 * i + 1, j]
-            mag.semilogx(f, 20 * np.log10(np.maximum(np.abs(h), 1e-300)))
-            ph.semilogx(f, np.degrees(np.unwrap(np.angle(h))))
+            if zero[lin.output(out), lin.input(inp)]:
+                for ax in (mag, ph):
+                    _zero_note(ax)
+            else:
+                mag.semilogx(f, 20 * np.log10(np.maximum(np.abs(h), 1e-300)))
+                ph.semilogx(f, np.degrees(np.unwrap(np.angle(h))))
+            mag.set_xscale("log")
             mag.set_ylabel("|G| [dB re (m/s²)/V]")
             ph.set_ylabel("phase [deg]")
             mag.set_title(f"G['{out}', '{inp}']", fontsize=9)
@@ -55,6 +65,12 @@ def bode_figure(
     fig.suptitle(f"Bode plot — {title}")
     fig.tight_layout()
     return fig
+
+
+def _zero_note(ax) -> None:
+    """Mark an axis whose channel is structurally zero: a note instead of a curve of rounding noise."""
+    ax.text(0.5, 0.5, ZERO_REASON, transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.35")
+    ax.set_yticks([])
 
 
 def paper_figure(
@@ -68,7 +84,10 @@ def paper_figure(
     """Acceleration amplitude at the drive level vs frequency, like the paper's Fig. 10/12/14."""
     f = omega / (2 * np.pi)
     fig, ax = plt.subplots(figsize=(8, 4.5))
+    zero = [name for name in amplitudes if peaks[name].zero_by_symmetry]
     for name, amp in amplitudes.items():
+        if name in zero:
+            continue
         (line,) = ax.plot(f, amp, label=f"{LABELS.get(name, name)} (xtalk)")
         p = peaks[name]
         ax.plot(p.freq_hz, p.amplitude, "o", color=line.get_color())
@@ -82,6 +101,15 @@ def paper_figure(
         if measured and name in measured:
             fm, am = measured[name]
             ax.plot(fm, am, "^", color=line.get_color(), mfc="none", ms=9, label=f"{LABELS.get(name, name)} (paper)")
+    for k, name in enumerate(zero):
+        ax.text(
+            0.02,
+            0.95 - 0.07 * k,
+            f"{LABELS.get(name, name)}: {ZERO_REASON}",
+            transform=ax.transAxes,
+            va="top",
+            fontsize=8,
+        )
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("acceleration amplitude [m/s²]")
     ax.set_title(f"{title}\nhorizontal sine drive e_d = {drive:g} V", fontsize=10)
@@ -96,11 +124,17 @@ def crosstalk_figure(results: list[CrossTalk], title: str) -> Figure:
     fig, axes = plt.subplots(2, len(results), sharex=True, figsize=(5 * len(results), 6), squeeze=False)
     for j, ct in enumerate(results):
         f = ct.omega / (2 * np.pi)
-        axes[0, j].semilogy(f, np.maximum(np.abs(ct.transfer), 1e-12))
         axes[0, j].set_ylabel(f"|{ct.cross_output} / {ct.input}| [(m/s²)/V]")
         axes[0, j].set_title(f"cross-talk of drive {ct.input}", fontsize=10)
-        # a symmetric table has exactly zero cross-talk on one axis; keep the log axis drawable
-        axes[1, j].semilogy(f, np.maximum(ct.ratio, 1e-12), label=f"|{ct.cross_output}| / |{ct.test_output}|")
+        axes[1, j].set_ylabel("cross-axis ratio [1]")
+        axes[1, j].set_xlabel("frequency [Hz]")
+        if ct.zero_by_symmetry:  # no curve of rounding noise, no "worst ratio 3e-12"
+            for ax in axes[:, j]:
+                _zero_note(ax)
+                ax.set_xlim(f[0], f[-1])
+            continue
+        axes[0, j].semilogy(f, np.abs(ct.transfer))
+        axes[1, j].semilogy(f, ct.ratio, label=f"|{ct.cross_output}| / |{ct.test_output}|")
         axes[1, j].axhline(ct.limit, color="r", ls="--", label=f"limit {ct.limit:g}")
         k = ct.peak_index
         axes[1, j].plot(f[k], ct.ratio[k], "ko")
@@ -111,8 +145,6 @@ def crosstalk_figure(results: list[CrossTalk], title: str) -> Figure:
             xytext=(6, -12),
             fontsize=8,
         )
-        axes[1, j].set_ylabel("cross-axis ratio [1]")
-        axes[1, j].set_xlabel("frequency [Hz]")
         axes[1, j].legend(fontsize=8)
         for ax in axes[:, j]:
             ax.grid(True, which="both", alpha=0.3)
@@ -168,7 +200,7 @@ def modes_figure(plant: Plant, modes: list[Mode], deflections: dict[str, np.ndar
     ]
     panels += [(label, q) for label, q in deflections.items()]
     n = len(panels)
-    cols = min(4, n)
+    cols = min(3, n)  # 3 across: printed at a page's width, the 9 pt labels stay above 6 pt
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
     for ax, (label, q) in zip(axes.flat, panels, strict=False):
@@ -283,7 +315,7 @@ def check_envelope_figure(result: Check) -> Figure:
         ax.plot([p.freq_hz for p in hit], [p.level for p in hit], "x", color="r", ms=8, label="film contact")
     for thr, style in ((0.01, "--"), (0.05, ":")):
         valid = result.valid_up_to(thr)
-        fs = [f for f, v in valid.items() if v is not None]
+        fs = [f for f, v in valid.items() if v]  # None: valid at every level; 0.0: at none (log axis)
         if fs:
             ax.plot(fs, [valid[f] for f in fs], style, color="k", label=f"error passes {100 * thr:g} %")
     ax.set_yscale("log")

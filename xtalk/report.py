@@ -23,6 +23,7 @@ import base64
 import html as _html
 import io
 import os
+import re
 import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -41,7 +42,8 @@ Progress = Callable[[str], None]
 PAPER_CASES = ("basic", "afl", "oft")
 PAPER_LABELS = {"basic": "basic (case 1)", "afl": "AFL (case 2)", "oft": "OFT (case 3)"}
 CHANNEL_LABELS = {"a_h_center": "H (a_h_center)", "a_v_edge": "V (a_v_edge)"}
-DPI = 110
+#: Resolution of the report figures: at a page's width (180 mm) a 10 in figure prints at 210 px per inch [1/in].
+DPI = 150
 
 
 # --------------------------------------------------------------------------- blocks and sections
@@ -113,18 +115,21 @@ class Section:
 
     Attributes
     ----------
-    title : str
+    title: str
         Heading.
     blocks : tuple of Block
         Content in order.
     available : bool
-        False when the analysis behind it is not available in this version.
+        False when the section has nothing to show without an option (see ``needs``).
+    needs : str
+        The option that fills the section, e.g. ``--measured FILE``; empty when available.
 
     """
 
     title: str
     blocks: tuple[Block, ...]
     available: bool = True
+    needs: str = ""
 
 
 @dataclass(frozen=True)
@@ -160,11 +165,21 @@ class Inputs:
         The case of a case report, or the basic, AFL and OFT cases of the paper report.
     measured : Path or None
         Measurement file given with ``--measured``.
+    cache : dict
+        Results shared by sections of one report (the nonlinear check, the diagnosis), so the
+        summary and the detailed sections show the same numbers and nothing is computed twice.
 
     """
 
     cases: Mapping[str, Case]
     measured: Path | None = None
+    cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def cached(self, key: str, compute: Callable[[], object]):
+        """The result stored under ``key``, computed by ``compute()`` on first use."""
+        if key not in self.cache:
+            self.cache[key] = compute()
+        return self.cache[key]
 
     @property
     def case(self) -> Case:
@@ -184,10 +199,137 @@ def _g(x: float, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
-def unavailable(title: str, what: str, extra: str = "") -> Section:
-    """A section whose analysis is not available in this version (no content is made up)."""
-    text = f"Not available in this version: {what}."
-    return Section(title, (Text(f"{text} {extra}".strip(), unavailable=True),), available=False)
+def unavailable(title: str, what: str, option: str) -> Section:
+    """A section that needs an option to show anything (no content is made up); says which option."""
+    return Section(title, (Text(f"{what}: run with {option}.", unavailable=True),), available=False, needs=option)
+
+
+#: An absolute path of the machine (at least one folder), e.g. /home/me/cases/basic.toml.
+_ABSOLUTE_PATH = re.compile(r"(?<![\w.)\]|])/(?:[^\s/,;:()]+/)+([^\s/,;:()]+)")
+
+
+def portable(text: str) -> str:
+    """``text`` with every absolute path of the machine replaced by its file name.
+
+    Reports are sent to other people and kept for years; the folder a case or measurement had
+    on the machine that wrote them means nothing there (and may be private).
+    """
+    return _ABSOLUTE_PATH.sub(lambda m: m.group(1), text)
+
+
+# --------------------------------------------------------------------------- summaries
+
+
+def _peak_text(p: Mapping) -> str:
+    if p.get("zero_by_symmetry"):
+        return p["reason"]
+    return f"{p['accel_mps2']:.4g} m/s² at {p['freq_hz']:.2f} Hz"
+
+
+def _ratio_text(part: Mapping, limit: float, band_hz: tuple[float, float]) -> str:
+    """Worst cross-axis ratio against the limit, and where the limit is exceeded."""
+    if part["zero_by_symmetry"]:
+        return part["reason"]
+    head = f"{_g(part['peak_ratio'], 3)} at {part['peak_ratio_freq_hz']:.1f} Hz (limit {limit:g})"
+    if part["exceeds_limit_hz"]:
+        return f"{head}: EXCEEDS the limit in {_bands(part['exceeds_limit_hz'])}"
+    return f"{head}: within the limit over {band_hz[0]:g}-{band_hz[1]:g} Hz"
+
+
+def _linearisation_text(result) -> str:
+    """Validity of the linear model at the drive level (level 1) from the report's nonlinear check."""
+    at_drive = [p for p in result.points if p.level == 1.0]
+    freqs = f"{len(result.freqs_hz)} frequencies {min(result.freqs_hz):g}-{max(result.freqs_hz):g} Hz"
+    contact = [p.freq_hz for p in at_drive if p.contact]
+    if contact:
+        return f"NOT valid: film contact at the drive level at {', '.join(f'{f:g}' for f in contact)} Hz"
+    failed = [p.freq_hz for p in at_drive if not p.converged]
+    worst = max((p for p in at_drive if p.converged), key=lambda p: p.max_error, default=None)
+    if worst is None:
+        return f"not known: no steady state at the drive level at the {freqs}"
+    err = f"{100 * worst.max_error:.2g} % at {worst.freq_hz:g} Hz"
+    v1 = [v for v in result.valid_up_to(0.01).values() if v is not None]
+    margin = (
+        f"; the error passes 1 % from {min(v1):.3g} x the drive level"
+        if v1 and min(v1) > 0
+        else f"; the error passes 1 % below {min(result.levels):g} x the drive level"
+        if v1
+        else f"; below 1 % up to {max(result.levels):g} x the drive level"
+    )
+    verdict = "valid" if worst.max_error <= 0.01 else "marginal" if worst.max_error <= 0.05 else "NOT valid"
+    note = f" (no steady state at {', '.join(f'{f:g}' for f in failed)} Hz)" if failed else ""
+    return f"{verdict}: largest amplitude error {err} over {freqs}{margin}{note}"
+
+
+def summary_section(inp: Inputs) -> Section:
+    """The ten-second summary: peaks, worst cross-axis ratio, linearisation at the drive level, diagnosis."""
+    c = inp.case
+    bode, _ = inp.cached(f"bode:{c.name}", lambda: summary.bode(c))
+    ct, _ = inp.cached(f"crosstalk:{c.name}", lambda: summary.crosstalk_summary(c))
+    band = (bode["band_hz"][0], bode["band_hz"][1])
+    rows = [(f"{CHANNEL_LABELS.get(ch, ch)} peak, e_h drive", _peak_text(bode["peaks"][ch])) for ch in bode["peaks"]]
+    rows += [
+        ("worst cross-axis ratio |a_v_edge|/|a_h_center|, e_h drive", _ratio_text(ct, ct["limit"], band)),
+        (
+            "worst cross-axis ratio |a_h_center|/|a_v_edge|, e_v drive",
+            _ratio_text(ct["vertical_drive"], ct["limit"], band),
+        ),
+        (f"linear model at the drive level e_d = {bode['drive_V']:g} V", _linearisation_text(_validity(inp))),
+    ]
+    if inp.measured is None:
+        rows.append(("diagnosis", "no measurement given: run with --measured FILE"))
+    else:
+        _, r = _measured_diagnosis(inp)
+        rows.append((f"diagnosis against {Path(inp.measured).name}", r.verdict))
+    return Section(
+        "Summary",
+        (
+            Text(
+                f"Case {c.name}: {c.title}. Sine drive e_d = {bode['drive_V']:g} V, band {band[0]:g}-{band[1]:g} Hz; "
+                f"cross-axis ratio limit {ct['limit']:g} (analysis.crosstalk_limit). Details and parameters follow."
+            ),
+            Table(("", "result"), tuple(rows)),
+        ),
+    )
+
+
+def paper_summary_section(inp: Inputs) -> Section:
+    """The ten-second summary of the paper report: Tables 2-3 agreement, cross-talk, the actual table."""
+    comp = inp.cached("comparison", lambda: paper_comparison(inp.cases))
+    rows = []
+    dev_hz, dev_pct = 0.0, 0.0
+    for name, c in inp.cases.items():
+        ct, _ = inp.cached(f"crosstalk:{name}", lambda c=c: summary.crosstalk_summary(c))
+        band = (c["analysis.fmin"], c["analysis.fmax"])
+        cells = []
+        for ch in frequency.PAPER_CHANNELS:
+            q = comp[name][ch]
+            dev_hz = max(dev_hz, abs(q["xtalk_freq_hz"] - q["paper_freq_hz"]))
+            dev_pct = max(dev_pct, abs(100 * (q["xtalk_accel_mps2"] / q["paper_accel_mps2"] - 1)))
+            cells.append(
+                f"{q['xtalk_accel_mps2']:.3f} m/s² at {q['xtalk_freq_hz']:.1f} Hz "
+                f"(paper {q['paper_accel_mps2']:g} at {q['paper_freq_hz']:g})"
+            )
+        rows.append((PAPER_LABELS.get(name, name), *cells, _ratio_text(ct, ct["limit"], band)))
+    _, r = _actual_table_diagnosis(inp)
+    return Section(
+        "Summary",
+        (
+            Text(
+                f"xtalk reproduces the paper's Tables 2-3 to within {dev_hz:.2f} Hz in peak frequency and "
+                f"{dev_pct:.1f} % in peak acceleration (horizontal sine drive e_d = 0.02 V). "
+                f'The "actual table" measurement, diagnosed from the basic case: {r.verdict}.'
+            ),
+            Table(
+                ("case", "H peak (a_h_center)", "V peak (a_v_edge)", "worst cross-axis ratio, e_h drive"),
+                tuple(rows),
+            ),
+            Text(
+                "The nonlinear validity at the drive level is part of each case's report: "
+                "run xtalk report --case NAME (or xtalk check --case NAME)."
+            ),
+        ),
+    )
 
 
 # --------------------------------------------------------------------------- case sections
@@ -199,7 +341,7 @@ def case_section(inp: Inputs) -> Section:
     counts: dict[str, int] = {}
     for v in c.values.values():
         counts[v.file] = counts.get(v.file, 0) + 1
-    rows = [(str(k + 1), f, str(counts.get(f, 0))) for k, f in enumerate(c.chain)]
+    rows = [(str(k + 1), Path(f).name, str(counts.get(f, 0))) for k, f in enumerate(c.chain)]
     rows += [(f"({src})", "", str(n)) for src, n in counts.items() if src not in c.chain]
     return Section(
         "Case and inheritance",
@@ -254,12 +396,19 @@ def _amplitudes(data: dict, arrays: dict) -> dict[str, np.ndarray]:
     return {n: np.abs(h[:, lin.output(n), lin.input("e_h")]) * data["drive_V"] for n in data["peaks"]}
 
 
+def _peak_cells(p: Mapping) -> tuple[str, str]:
+    """Peak frequency and amplitude cells of one ``peaks`` entry; a structurally zero channel says so."""
+    if p.get("zero_by_symmetry"):
+        return (p["reason"], "—")
+    return (f"{p['freq_hz']:.2f}", f"{p['accel_mps2']:.4g}")
+
+
 def bode_section(inp: Inputs) -> Section:
     """Peak table, Bode plots of all channels and the paper-style acceleration plot."""
     c = inp.case
-    data, arrays = summary.bode(c)
+    data, arrays = inp.cached(f"bode:{c.name}", lambda: summary.bode(c))
     rows = tuple(
-        (name, inp_name, "—" if p["freq_hz"] is None else f"{p['freq_hz']:.2f}", f"{p['accel_mps2']:.4g}")
+        (name, inp_name, *_peak_cells(p))
         for key, inp_name in (("peaks", "e_h"), ("peaks_vertical_drive", "e_v"))
         for name, p in data[key].items()
     )
@@ -288,10 +437,13 @@ def _bands(bands: list) -> str:
 def crosstalk_section(inp: Inputs) -> Section:
     """Cross-talk transfer function and cross-axis ratio against the limit."""
     c = inp.case
-    data, arrays = summary.crosstalk_summary(c)
+    data, arrays = inp.cached(f"crosstalk:{c.name}", lambda: summary.crosstalk_summary(c))
     rows = []
     for part, drive, ratio in ((data, "e_h", "|a_v_edge|/|a_h_center|"), (data["vertical_drive"], "e_v", "")):
         ratio = ratio or "|a_h_center|/|a_v_edge|"
+        if part["zero_by_symmetry"]:
+            rows.append((drive, ratio, part["reason"], "—", _g(data["limit"]), "none"))
+            continue
         rows.append(
             (
                 drive,
@@ -322,6 +474,7 @@ def _mode_figure(c: Case, arrays: dict):
     defl = {
         f"forced, e_h at {p.freq_hz:.1f} Hz\n({name} peak)": frequency.deflection(lin, p.omega)[: plant.n_dof]
         for name, p in frequency.case_peaks(c).items()
+        if not p.zero_by_symmetry
     }
     return plots.modes_figure(plant, band, defl, c.heading)
 
@@ -349,16 +502,23 @@ VALIDITY_FREQS_HZ = (30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 150.0)
 VALIDITY_LEVELS = (1.0, 5.0, 10.0, 20.0)
 
 
-def validity_section(inp: Inputs) -> Section:
-    """Nonlinear validity envelope (``xtalk.timedomain``): where the linearisation about h0 holds."""
+def _validity(inp: Inputs):
+    """The report's nonlinear check of the case (computed once per report)."""
     from . import timedomain
 
     c = inp.case
-    result = timedomain.check(c, VALIDITY_FREQS_HZ, VALIDITY_LEVELS, spot=False)
+    return inp.cached(f"check:{c.name}", lambda: timedomain.check(c, VALIDITY_FREQS_HZ, VALIDITY_LEVELS, spot=False))
+
+
+def validity_section(inp: Inputs) -> Section:
+    """Nonlinear validity envelope (``xtalk.timedomain``): where the linearisation about h0 holds."""
+    result = _validity(inp)
     v1, v5 = result.valid_up_to(0.01), result.valid_up_to(0.05)
 
     def level(x: float | None) -> str:
-        return f"> {max(VALIDITY_LEVELS):g}" if x is None else f"{x:.3g}"
+        if x is None:
+            return f"> {max(VALIDITY_LEVELS):g}"
+        return f"< {min(VALIDITY_LEVELS):g}" if x == 0 else f"{x:.3g}"
 
     rows = tuple(
         (
@@ -401,11 +561,10 @@ def validity_section(inp: Inputs) -> Section:
     )
 
 
-def _diagnosis_blocks(case: Case, target) -> tuple[Block, ...]:
-    """Steps, gaps, ties, what remains, and the overlay of one diagnosis."""
+def _diagnosis_blocks(case: Case, target, r) -> tuple[Block, ...]:
+    """Steps, gaps, ties, what remains, and the overlay of one diagnosis ``r`` of ``case`` against ``target``."""
     from . import diagnose
 
-    r = diagnose.diagnose(case, target)
     rows = tuple(
         (
             str(k),
@@ -445,16 +604,27 @@ def _diagnosis_blocks(case: Case, target) -> tuple[Block, ...]:
 
 def diagnosis_section(inp: Inputs) -> Section:
     """Diagnosis of the measurement given with ``--measured`` (``xtalk.diagnose``)."""
-    from . import diagnose
-
     title = "Diagnosis against a measurement"
     if inp.measured is None:
-        return unavailable(title, "no measurement given (--measured FILE)")
-    return Section(title, _diagnosis_blocks(inp.case, diagnose.load_target(inp.measured)))
+        return unavailable(title, "No measurement given, so nothing is diagnosed", "--measured FILE")
+    target, r = _measured_diagnosis(inp)
+    return Section(title, _diagnosis_blocks(inp.case, target, r))
+
+
+def _measured_diagnosis(inp: Inputs):
+    """Target and diagnosis of the case against ``--measured`` (computed once per report)."""
+    from . import diagnose
+
+    def run():
+        target = diagnose.load_target(inp.measured)
+        return target, diagnose.diagnose(inp.case, target)
+
+    return inp.cached("diagnosis", run)
 
 
 #: The sections of a case report, in order.
 CASE_SECTIONS: tuple[Callable[[Inputs], Section], ...] = (
+    summary_section,
     case_section,
     parameters_section,
     derived_section,
@@ -524,7 +694,7 @@ def paper_cases_section(inp: Inputs) -> Section:
 
 def paper_table_section(inp: Inputs) -> Section:
     """Tables 2-3 against xtalk, the three cases side by side."""
-    comp = paper_comparison(inp.cases)
+    comp = inp.cached("comparison", lambda: paper_comparison(inp.cases))
     header = ("quantity", *[f"{n} {k}" for n in comp for k in ("paper", "xtalk", "deviation")])
     return Section(
         "Tables 2-3: paper against xtalk",
@@ -540,14 +710,24 @@ def paper_table_section(inp: Inputs) -> Section:
     )
 
 
-def actual_table_section(inp: Inputs) -> Section:
-    """The paper's measured "actual table" row and its diagnosis when available."""
+def _actual_table_diagnosis(inp: Inputs):
+    """Target and diagnosis of the paper's "actual table" row from the basic case (once per report)."""
     from . import diagnose
 
+    def run():
+        measured = [r for r in paper.peak_table() if not r.case]
+        target = diagnose.target_from_peaks(measured, str(paper.TABLES_FILE.name))
+        return target, diagnose.diagnose(inp.cases.get("basic", inp.case), target)
+
+    return inp.cached("actual_table", run)
+
+
+def actual_table_section(inp: Inputs) -> Section:
+    """The paper's measured "actual table" row and its diagnosis."""
     measured = [r for r in paper.peak_table() if not r.case]
     rows = tuple((r.row, r.channel, f"{r.freq_hz:g}", f"{r.accel_mps2:g}") for r in measured)
-    target = diagnose.target_from_peaks(measured, str(paper.TABLES_FILE.name))
-    blocks = _diagnosis_blocks(inp.cases.get("basic", inp.case), target)
+    target, r = _actual_table_diagnosis(inp)
+    blocks = _diagnosis_blocks(inp.cases.get("basic", inp.case), target, r)
     return Section(
         'The "actual table" (experiment)',
         (
@@ -573,7 +753,8 @@ def paper_figures_section(inp: Inputs) -> Section:
             arrays["omega"], _amplitudes(data, arrays), arrays["peaks"], c.heading, data["drive_V"], measured
         )
         figs.append(figure(fig, f"{PAPER_LABELS.get(name, name)}: xtalk (lines) and paper peaks (triangles)"))
-    return Section("Acceleration vs frequency (Fig. 10/12/14)", (FigureRow(tuple(figs)),))
+    # one below the other at the page's width: side by side, their labels would print at ~2.5 pt
+    return Section("Acceleration vs frequency (Fig. 10/12/14)", tuple(figs))
 
 
 def paper_modes_section(inp: Inputs) -> Section:
@@ -587,6 +768,7 @@ def paper_modes_section(inp: Inputs) -> Section:
 
 #: The sections of the paper report, in order.
 PAPER_SECTIONS: tuple[Callable[[Inputs], Section], ...] = (
+    paper_summary_section,
     paper_cases_section,
     paper_table_section,
     actual_table_section,
@@ -649,7 +831,7 @@ def paper_report(
     _check_measured(measured)
     cases = MappingProxyType({n: load(n, cases_dir) for n in PAPER_CASES})
     inp = Inputs(cases, measured)
-    data = {"comparison": paper_comparison(cases)}
+    data = {"comparison": inp.cached("comparison", lambda: paper_comparison(cases))}
     title = "xtalk report — reproduction of Tsukui, Shimizu & Hanawa (ACMD 2010), Tables 2-3"
     return _build("paper", title, inp, PAPER_SECTIONS, progress, data)
 
@@ -672,7 +854,8 @@ nav ol { columns: 2; } footer { margin-top: 3em; font-size: 0.8em; color: #777; 
 
 
 def _e(text: str) -> str:
-    return _html.escape(text, quote=True)
+    """Escaped for HTML and ReportLab's paragraph markup, with the machine's absolute paths removed."""
+    return _html.escape(portable(text), quote=True)
 
 
 def _html_block(b: Block) -> str:
@@ -728,11 +911,21 @@ def _fonts() -> tuple[str, str]:
     return names
 
 
+#: Font sizes tried for a PDF table, largest first, until its longest words fit side by side [pt].
+TABLE_FONT_SIZES = (7.0, 6.5, 6.0, 5.5, 5.0)
+#: Horizontal padding of a PDF table cell (ReportLab's default 6 pt each side, with margin) [pt].
+CELL_PAD = 13.0
+
+
 def _col_widths(t: Table, total: float, font: str, bold: str, size: float) -> list[float]:
-    """Column widths [pt]: no column narrower than its longest word, the rest shared by content."""
+    """Column widths [pt]: no column narrower than its longest word, the rest shared by content.
+
+    Cells wrap only at spaces (ReportLab ``splitLongWords`` off), so a word is never split; when
+    the longest words do not fit side by side at ``size``, the caller takes a smaller font.
+    """
     from reportlab.pdfbase.pdfmetrics import stringWidth
 
-    pad = 8.0
+    pad = CELL_PAD
     cols = list(zip(t.header, *t.rows, strict=True))
     need, want = [], []
     for j, col in enumerate(cols):
@@ -749,6 +942,18 @@ def _col_widths(t: Table, total: float, font: str, bold: str, size: float) -> li
     return [n + spare * e / sum(extra) for n, e in zip(need, extra, strict=True)]
 
 
+def _words_fit(t: Table, widths: list[float], font: str, bold: str, size: float) -> bool:
+    """Whether every word of every column fits its column's width at ``size`` (then none is split)."""
+    from reportlab.pdfbase.pdfmetrics import stringWidth
+
+    for j, w in enumerate(widths):
+        words = [stringWidth(x, bold, size) for x in t.header[j].split()]
+        words += [stringWidth(x, font, size) for row in t.rows for x in row[j].split()]
+        if max(words, default=0.0) + CELL_PAD > w + 1e-6:
+            return False
+    return True
+
+
 def pdf(report: Report) -> bytes:
     """The report as PDF: headings in the outline, tables as text, figures as images."""
     from reportlab.lib import colors
@@ -762,8 +967,15 @@ def pdf(report: Report) -> bytes:
     regular, bold = _fonts()
     ss = getSampleStyleSheet()
     body = ParagraphStyle("xt-body", parent=ss["BodyText"], fontName=regular, fontSize=9, leading=11.5)
-    cell = ParagraphStyle("xt-cell", parent=body, fontSize=7, leading=8.5)
-    head = ParagraphStyle("xt-head", parent=cell, fontName=bold)
+    cell_styles = {
+        size: (
+            ParagraphStyle(f"xt-cell-{size}", parent=body, fontSize=size, leading=1.22 * size, splitLongWords=0),
+            ParagraphStyle(
+                f"xt-head-{size}", parent=body, fontSize=size, leading=1.22 * size, splitLongWords=0, fontName=bold
+            ),
+        )
+        for size in TABLE_FONT_SIZES
+    }
     cap = ParagraphStyle("xt-cap", parent=body, fontSize=8, textColor=colors.HexColor("#444444"))
     h1 = ParagraphStyle("xt-h1", parent=ss["Heading1"], fontName=bold, fontSize=15, leading=18)
     h2 = ParagraphStyle("xt-h2", parent=ss["Heading2"], fontName=bold, fontSize=12, leading=15)
@@ -806,8 +1018,16 @@ def pdf(report: Report) -> bytes:
         if isinstance(b, Text):
             return [p(b.text, body)]
         if isinstance(b, Table):
+            portable_b = Table(
+                tuple(portable(h) for h in b.header), tuple(tuple(portable(c) for c in r) for r in b.rows), b.caption
+            )
+            for size in TABLE_FONT_SIZES:
+                widths = _col_widths(portable_b, width, regular, bold, size)
+                if _words_fit(portable_b, widths, regular, bold, size):
+                    break
+            cell, head = cell_styles[size]
             data = [[p(h, head) for h in b.header]] + [[p(c, cell) for c in row] for row in b.rows]
-            t = RLTable(data, colWidths=_col_widths(b, width, regular, bold, cell.fontSize), repeatRows=1)
+            t = RLTable(data, colWidths=widths, repeatRows=1)
             t.setStyle(
                 TableStyle(
                     [

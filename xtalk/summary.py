@@ -6,7 +6,7 @@ import numpy as np
 
 from . import bearing
 from .case import Case
-from .frequency import crosstalk, frf, grid, peaks
+from .frequency import ZERO_REASON, Peak, crosstalk, frf, grid, peaks
 from .model import assemble, linearize, matrices
 from .modes import modes
 
@@ -56,6 +56,18 @@ def info(case: Case) -> dict:
     }
 
 
+def peak_entry(p: Peak) -> dict:
+    """One channel of a ``peaks`` table in JSON: frequency and amplitude, or null with the reason.
+
+    A structurally zero channel keeps the keys ``freq_hz`` and ``accel_mps2`` (as null), so
+    readers of the numbers do not break, and says why: ``"zero_by_symmetry": true`` and
+    ``"reason": "no coupling: zero by symmetry"``.
+    """
+    if p.zero_by_symmetry:
+        return {"freq_hz": None, "accel_mps2": None, "zero_by_symmetry": True, "reason": ZERO_REASON}
+    return {"freq_hz": p.freq_hz, "accel_mps2": p.amplitude, "zero_by_symmetry": False}
+
+
 def bode(case: Case) -> tuple[dict, dict]:
     """Peak table under horizontal drive (and vertical drive) plus the arrays to plot."""
     lin = linearize(assemble(case))
@@ -65,11 +77,8 @@ def bode(case: Case) -> tuple[dict, dict]:
     pk = peaks(lin, omega, e_d, "e_h", response=h)
     pv = peaks(lin, omega, e_d, "e_v", response=h)
 
-    def table(result):  # a channel that is zero by symmetry has no peak frequency: null in JSON
-        return {
-            n: {"freq_hz": None if np.isnan(p.omega) else p.freq_hz, "accel_mps2": p.amplitude}
-            for n, p in result.items()
-        }
+    def table(result):
+        return {n: peak_entry(p) for n, p in result.items()}
 
     data = {
         "case": case.name,
@@ -92,12 +101,22 @@ def crosstalk_summary(case: Case) -> tuple[dict, dict]:
     f = omega / (2 * np.pi)
 
     def part(ct):
+        if ct.zero_by_symmetry:  # the same keys, null: its "worst ratio" would be rounding noise
+            return {
+                "peak_ratio": None,
+                "peak_ratio_freq_hz": None,
+                "peak_transfer_mps2_per_V": None,
+                "exceeds_limit_hz": [],
+                "zero_by_symmetry": True,
+                "reason": ZERO_REASON,
+            }
         k = ct.peak_index
         return {
             "peak_ratio": float(ct.ratio[k]),
             "peak_ratio_freq_hz": float(f[k]),
             "peak_transfer_mps2_per_V": float(np.abs(ct.transfer).max()),
             "exceeds_limit_hz": ct.exceeded_hz,
+            "zero_by_symmetry": False,
         }
 
     data = {"case": case.name, **part(ch), "limit": limit, "vertical_drive": part(cv)}

@@ -518,9 +518,11 @@ class Check:
 
         Interpolated between the two bracketing levels in log-log coordinates; below the first
         level, extrapolated with the error proportional to level^2 (the cubic term of the
-        opposed-film force dominates at small amplitude). A contact point counts as exceeding
-        every threshold, and the crossing is then put at the first contact level. None: the
-        error stays below the threshold at every level checked.
+        opposed-film force dominates at small amplitude). A level with film contact (or with no
+        steady state) is never reported as valid: the linearisation then holds up to the last
+        level checked below it without contact (the error between the two is not known, so this
+        is a lower bound), or to level 0.0 when contact occurs already at the lowest level
+        checked. None: the error stays below the threshold at every level checked.
 
         Parameters
         ----------
@@ -537,7 +539,7 @@ class Check:
                 err = p.max_error
                 if err > threshold:
                     if p.contact or not p.converged:
-                        result[f] = p.level
+                        result[f] = 0.0 if prev is None else prev.level
                     elif prev is None:
                         result[f] = p.level * np.sqrt(threshold / err)
                     else:
