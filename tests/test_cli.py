@@ -225,3 +225,31 @@ def test_figures_draw_no_rounding_noise_for_zero_channels(paper_cases):
     assert len(fig.axes[0].get_lines()) == 2  # the a_h_center curve and its peak marker only
     assert any("zero by symmetry" in t.get_text() for t in fig.axes[0].texts)
     plots.plt.close("all")
+
+
+def test_progress_bar_has_no_nan_eta_and_is_silent_off_a_terminal(capsys, monkeypatch, tmp_path):
+    from xtalk.cli import _Progress
+
+    bar = _Progress("check", "points")  # default: only on a terminal; capsys's stderr is none
+    bar(0, 4)
+    bar(2, 4)
+    bar.close()
+    assert capsys.readouterr().err == ""
+    bar = _Progress("check", "points", True)
+    bar(1, 4)  # the first report has no rate yet: no ETA rather than "ETA nan"
+    first = capsys.readouterr().err
+    bar(3, 4)
+    bar.close()
+    later = capsys.readouterr().err
+    assert "ETA" not in first and "nan" not in first and "1/4 points" in first
+    assert "ETA" in later and "nan" not in later and later.endswith("\n")
+    # every command with a bar stays silent when stderr is not a terminal (no --progress given)
+    code, _, err = run(capsys, "check", "--case", "basic", "--freqs", "30,40", "--levels", "1", "--no-plots")
+    assert code == 0 and "[" not in err and "ETA" not in err
+    argv = ["sweep", "--case", "basic", "--param", "bearing.h0=40um:50um:3", "--no-plots", "--out", str(tmp_path)]
+    code, _, err = run(capsys, *argv)
+    assert code == 0 and "ETA" not in err and "points" not in err
+    # ... and shows it on a terminal
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    code, _, err = run(capsys, "check", "--case", "basic", "--freqs", "30,40", "--levels", "1", "--no-plots")
+    assert code == 0 and "2/2 points" in err and "nan" not in err

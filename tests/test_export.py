@@ -1,4 +1,4 @@
-"""Exports load back (scipy.io.loadmat, numpy.load, numpy.loadtxt) and reproduce the FRF."""
+"""Exports load back (scipy.io.loadmat, numpy.load, pandas.read_csv, xtalk's loader) and reproduce the FRF."""
 
 from __future__ import annotations
 
@@ -75,16 +75,54 @@ def test_npz_is_rattlesnakes_layout_with_the_excitation_echoed(afl, tmp_path):
     assert np.abs(y[:, lin.outputs.index("a_v_edge")]).max() > 0  # and the table responds
 
 
-def test_csv_loads_back_and_reproduces_the_frf(afl, tmp_path):
-    c, lin, omega = afl
-    path = export.export(c, "csv", tmp_path / "afl.csv")
-    header = [ln for ln in path.read_text().splitlines() if ln.startswith("#")][-1].lstrip("# ").split(",")
-    table = np.loadtxt(path, delimiter=",", comments="#")
-    assert header[0] == "freq_hz" and len(header) == table.shape[1] == 1 + 2 * len(lin.outputs) * len(lin.inputs)
-    assert header[5] == "re(a_v_edge/e_h) [(m/s^2)/V]"
-    np.testing.assert_array_equal(table[:, 0], omega / (2 * np.pi))
-    h = (table[:, 1::2] + 1j * table[:, 2::2]).reshape(omega.size, len(lin.outputs), len(lin.inputs))
-    _assert_same_frf(h, frf(lin, omega))
+def _read_pandas(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Frequencies and complex channels of an xtalk CSV read by pandas alone (no xtalk code)."""
+    import pandas as pd
+
+    df = pd.read_csv(path, comment="#")
+    chans: dict[str, np.ndarray] = {}
+    for col in df.columns[1:]:
+        name, part = col.rsplit(":", 1)
+        if part == "re":
+            chans[name] = df[col].to_numpy() + 1j * df[f"{name}:im"].to_numpy()
+        elif part == "mag":
+            chans[name] = df[col].to_numpy() * np.exp(1j * np.deg2rad(df[f"{name}:phase_deg"].to_numpy()))
+    return df["freq_hz"].to_numpy(), chans
+
+
+def _read_xtalk(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    from xtalk import measurement
+
+    m = measurement.load(path)
+    return m.freq_hz, {n: m.response[:, k] for k, n in enumerate(m.names)}
+
+
+@pytest.mark.parametrize("reader", [_read_pandas, _read_xtalk], ids=["pandas", "xtalk"])
+@pytest.mark.parametrize("writer", ["export", "frf", "frf-magphase"])
+def test_one_csv_dialect_round_trips_through_both_readers(afl, tmp_path, writer, reader):
+    """`xtalk export --format csv` and `xtalk frf --csv` write one layout; pandas and xtalk read both.
+
+    Every value, element by element, within FRF_REL_TOL of the model's (re/im round-trip exactly
+    at 17 digits; mag/phase within a few ulp).
+    """
+    _, lin, omega = afl
+    path = tmp_path / f"{writer}.csv"
+    if writer == "export":
+        argv = ["export", "--case", "afl", "--format", "csv", "--out", str(path)]
+        channels = [(o, i) for o in lin.outputs for i in lin.inputs]
+    else:
+        argv = ["frf", "--case", "afl", "--csv", str(path), "--channels", "a_v_edge/e_h,i_h/e_h,d_base_left/e_v"]
+        argv += ["--magphase"] if writer == "frf-magphase" else []
+        channels = [("a_v_edge", "e_h"), ("i_h", "e_h"), ("d_base_left", "e_v")]
+    assert main(argv) == 0
+    freq, got = reader(path)
+    np.testing.assert_allclose(freq, omega / (2 * np.pi), rtol=FRF_REL_TOL, atol=0)
+    ref = frf(lin, omega)
+    assert list(got) == [f"{o}/{i}" for o, i in channels]
+    for o, i in channels:
+        want = ref[:, lin.output(o), lin.input(i)]
+        err = np.abs(got[f"{o}/{i}"] - want)
+        assert np.all(err <= FRF_REL_TOL * np.abs(want)), (writer, o, i, float((err / np.abs(want)).max()))
 
 
 def test_export_cli(capsys, tmp_path):
@@ -93,7 +131,7 @@ def test_export_cli(capsys, tmp_path):
     assert f"wrote {out}" in capsys.readouterr().out
     # the format follows from the file name when --format is not given
     assert main(["export", "--case", "oft", "--out", str(tmp_path / "frf.csv"), "--set", "bearing.h0=50um"]) == 0
-    assert (tmp_path / "frf.csv").read_text().startswith("# xtalk")
+    assert (tmp_path / "frf.csv").read_text().startswith("# units: (m/s^2)/V, ")
 
 
 @pytest.mark.parametrize(

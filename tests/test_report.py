@@ -150,6 +150,7 @@ def test_case_report_html_tables_are_text(built):
 # --------------------------------------------------------------------------- PDF
 
 CASE_TITLES = [
+    "Summary",
     "Case and inheritance",
     "Parameters",
     "Derived quantities",
@@ -235,7 +236,8 @@ def test_validity_and_diagnosis_sections(built):
     # 1 % level is above 1 at 30 Hz (an honest number from xtalk.timedomain, not a placeholder)
     assert table.rows[0][1].startswith(">") or float(table.rows[0][1]) > 1.0
     diag = sections["Diagnosis against a measurement"]
-    assert not diag.available and "no measurement given" in diag.blocks[0].text
+    assert not diag.available and diag.needs == "--measured FILE"
+    assert diag.blocks[0].text == "No measurement given, so nothing is diagnosed: run with --measured FILE."
 
 
 def test_cli_report_shows_progress_and_takes_measured(capsys, tmp_path):
@@ -246,13 +248,19 @@ def test_cli_report_shows_progress_and_takes_measured(capsys, tmp_path):
     code = main(["report", "--case", "oft", "--out", str(tmp_path / "oft"), "--measured", str(measured), "--json"])
     out, err = capsys.readouterr()
     assert code == 0
-    assert "[1/8]" in err and "[8/8]" in err and "rendering PDF" in err
+    assert "[1/9]" in err and "[9/9]" in err and "rendering PDF" in err
     data = json.loads(out)
     assert Path(data["html"]).is_file() and Path(data["pdf"]).is_file()
     diag = [s for s in data["sections"] if s["title"] == "Diagnosis against a measurement"]
-    assert diag == [{"title": "Diagnosis against a measurement", "available": True}]
+    assert diag == [{"title": "Diagnosis against a measurement", "available": True, "needs": ""}]
     page = (tmp_path / "oft" / "index.html").read_text(encoding="utf-8")
     assert "Diagnosis of case oft against" in page and "oil_film_thickness" in page
+    # the summary names the verdict of that same diagnosis; no folder of this machine is shown
+    verdict = next(s for s in data["sections"] if s["title"] == "Summary")
+    assert verdict["available"] and "<td>diagnosis against measured.csv</td><td>named oil_film_thickness" in page
+    pdf_text = " ".join(p.extract_text() for p in pypdf.PdfReader(data["pdf"]).pages)
+    for text in (page, pdf_text):
+        assert str(tmp_path) not in text and str(Path.cwd()) not in text
 
 
 @pytest.mark.parametrize(
@@ -314,3 +322,124 @@ def test_paper_report_diagnoses_the_actual_table(built):
     assert tables and tables[0].rows[0][1] == "oil_film_thickness"
     pdf_text = " ".join(p.extract_text() for p in pypdf.PdfReader(built["paper"]["pdf"]).pages)
     assert "oil_film_thickness" in pdf_text
+
+
+# --------------------------------------------------------------------------- summary, paths, words, figures
+
+
+def test_case_report_opens_with_the_summary(built):
+    rep = built["basic"]["report"]
+    first = rep.sections[0]
+    assert first.title == "Summary"
+    table = next(b for b in first.blocks if isinstance(b, report.Table))
+    cells = dict(table.rows)
+    bode, _ = summary.bode(case.load("basic"))
+    ct, _ = summary.crosstalk_summary(case.load("basic"))
+    h = bode["peaks"]["a_h_center"]
+    assert cells["H (a_h_center) peak, e_h drive"] == f"{h['accel_mps2']:.4g} m/s² at {h['freq_hz']:.2f} Hz"
+    worst = cells["worst cross-axis ratio |a_v_edge|/|a_h_center|, e_h drive"]
+    assert worst.startswith(f"{ct['peak_ratio']:.3g} at {ct['peak_ratio_freq_hz']:.1f} Hz (limit 0.45): EXCEEDS")
+    a, b = ct["exceeds_limit_hz"][0]
+    assert f"{a:.1f}-{b:.1f} Hz" in worst  # the band where the limit is exceeded
+    assert cells["worst cross-axis ratio |a_h_center|/|a_v_edge|, e_v drive"] == "no coupling: zero by symmetry"
+    # the linearisation at the drive level: the largest level-1 error of the report's own check
+    validity = next(
+        b for b in rep.sections[CASE_TITLES.index("Nonlinear validity envelope")].blocks if isinstance(b, report.Table)
+    )
+    lin = cells["linear model at the drive level e_d = 0.02 V"]
+    assert lin.startswith("valid: largest amplitude error ") and "over 8 frequencies 30-150 Hz" in lin
+    v1 = min(float(r[1]) for r in validity.rows if not r[1].startswith(">"))
+    assert f"the error passes 1 % from {v1:.3g} x the drive level" in lin
+    assert cells["diagnosis"] == "no measurement given: run with --measured FILE"
+    text = built["basic"]["html"].read_text(encoding="utf-8")
+    assert "not available in this version" not in text.lower()
+    assert text.index("<h2>1. Summary</h2>") < text.index("<h2>3. Parameters</h2>")
+
+
+def test_paper_report_opens_with_the_summary(built):
+    rep = built["paper"]["report"]
+    first = rep.sections[0]
+    comp = rep.data["comparison"]
+    assert first.title == "Summary"
+    dev = max(abs(q["xtalk_freq_hz"] - q["paper_freq_hz"]) for c in comp.values() for q in c.values())
+    assert f"to within {dev:.2f} Hz in peak frequency" in first.blocks[0].text
+    assert "named oil_film_thickness" in first.blocks[0].text  # the actual table's diagnosis verdict
+    rows = next(b for b in first.blocks if isinstance(b, report.Table)).rows
+    assert [r[0] for r in rows] == ["basic (case 1)", "AFL (case 2)", "OFT (case 3)"]
+
+
+def test_reports_show_no_absolute_path(tmp_path):
+    """A case given by absolute path and chained files: reports show the files by name only."""
+    path = case.CASES_DIR / "afl.toml"
+    c = case.load(str(path.resolve()))
+    assert any(Path(p).is_absolute() for p in c.chain)
+    sections = tuple(make(report.Inputs({c.name: c})) for make in (report.case_section, report.parameters_section))
+    rep = report.Report(c.name, f"report of {c.name}", sections)
+    page, doc = report.html(rep), report.pdf(rep)
+    pdf_text = " ".join(p.extract_text() for p in pypdf.PdfReader(__import__("io").BytesIO(doc)).pages)
+    for text in (page, pdf_text):
+        assert str(case.CASES_DIR.resolve()) not in text and "afl.toml" in text and "basic.toml" in text
+    assert (
+        report.portable("set in /home/me/lab/cases/rig2.toml (m/s^2)/V, N·m/rad")
+        == "set in rig2.toml (m/s^2)/V, N·m/rad"
+    )
+
+
+def _words(cells) -> set[str]:
+    return {w for c in cells for w in c.split()}
+
+
+def test_pdf_tables_never_split_a_word(built):
+    """Every word of the parameter table is found whole in the PDF's text (pypdf), none broken across lines."""
+    rep = built["basic"]["report"]
+    params = next(s for s in rep.sections if s.title == "Parameters")
+    table = next(b for b in params.blocks if isinstance(b, report.Table))
+    words = _words(report.portable(c) for row in table.rows for c in row) | _words(table.header)
+    text = "\n".join(p.extract_text() for p in pypdf.PdfReader(built["basic"]["pdf"]).pages)
+    assert len(words) > 100
+    missing = sorted(w for w in words if w not in text)
+    assert missing == []
+    # the check can fail: a long word in a narrow column (ReportLab's default splitLongWords) breaks
+    from reportlab.lib.styles import ParagraphStyle
+    from reportlab.platypus import Paragraph, SimpleDocTemplate
+    from reportlab.platypus import Table as RLTable
+
+    buf = __import__("io").BytesIO()
+    word = "effects.mount_pitch_compliance.stiffness"
+    cell = Paragraph(word, ParagraphStyle("narrow", fontSize=7))
+    SimpleDocTemplate(buf).build([RLTable([[cell]], colWidths=[60])])
+    assert word not in pypdf.PdfReader(buf).pages[0].extract_text()
+
+
+def test_wide_tables_shrink_their_font_rather_than_split_words():
+    long = "effects.mount_pitch_compliance.stiffness_of_a_very_long_made_up_key"
+    t = report.Table(tuple(f"column {k}" for k in range(6)), ((long,) * 6,))
+    doc = report.pdf(report.Report("t", "t", (report.Section("wide", (t,)),)))
+    assert long in pypdf.PdfReader(__import__("io").BytesIO(doc)).pages[0].extract_text()
+
+
+#: Printed size of the smallest text of a report figure at the PDF's page width [pt].
+MIN_PRINTED_FONT_PT = 6.0
+#: Width a report figure is printed at: A4 minus 15 mm margins [in].
+PAGE_WIDTH_IN = 180 / 25.4
+
+
+def test_paper_report_figures_are_readable_at_page_size(paper_cases):
+    from xtalk import plots
+
+    figures = []
+    for c in paper_cases.values():
+        data, arrays = summary.bode(c)
+        figures.append(
+            plots.paper_figure(arrays["omega"], report._amplitudes(data, arrays), arrays["peaks"], c.title, 0.02)
+        )
+        figures.append(report._mode_figure(c, summary.modes_summary(c)[1]))
+    for fig in figures:
+        scale = min(1.0, PAGE_WIDTH_IN / fig.get_figwidth())
+        sizes = [t.get_fontsize() for t in fig.findobj(plots.matplotlib.text.Text) if t.get_text().strip()]
+        assert min(sizes) * scale >= MIN_PRINTED_FONT_PT, (fig.get_figwidth(), min(sizes))
+        plots.plt.close(fig)
+    # side by side (the old layout), three figures would print their labels at about 2.5 pt
+    assert 8 * PAGE_WIDTH_IN / 3 / 8.0 < 0.4 * MIN_PRINTED_FONT_PT
+    paper_figs = next(s for s in report.PAPER_SECTIONS if s.__name__ == "paper_figures_section")
+    assert paper_figs is report.paper_figures_section

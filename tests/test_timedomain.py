@@ -236,7 +236,7 @@ def test_contact_is_a_result_with_its_level_and_frequency(paper_cases, capsys):
     assert not low.contact and low.min_gap_m > td.CONTACT_FRACTION * c["bearing.h0"]
     assert high.contact and high.min_gap_m <= td.CONTACT_FRACTION * c["bearing.h0"] * (1 + 1e-9)
     assert r.contacts == [(60.0, 20.0)]
-    assert r.valid_up_to(0.05)[60.0] <= 20.0
+    assert r.valid_up_to(0.05)[60.0] == 1.0  # level 1 (error 4.4 %) is the last valid level; 20 is contact
     data = r.to_dict()
     json.dumps(data, allow_nan=False)  # no NaN anywhere in the contract
     hit = data["points"][1]
@@ -397,3 +397,20 @@ def test_both_inputs_in_phase_superpose_in_the_linear_limit(paper_cases):
         assert both.nonlinear[ch] == pytest.approx(both.linear[ch], rel=1e-5)
     with pytest.raises(InputError, match="drive"):
         td.check(c, [90.0], drive_input="e_x")
+
+
+def test_valid_up_to_never_reports_a_contact_level(paper_cases, capsys):
+    """OFT at 60 Hz: film contact at level 20; the validity must end below it, not at it."""
+    r = td.check(paper_cases["oft"], [60.0], levels=(1.0, 10.0, 20.0), spot=False)
+    low, mid, high = r.points
+    assert (
+        not low.contact and high.contact and not mid.contact and mid.max_error < 0.9
+    )  # the 90 % threshold is passed only by contact
+    assert r.valid_up_to(0.9)[60.0] == 10.0  # the last level checked without contact, not 20
+    only = td.check(paper_cases["oft"], [60.0], levels=(20.0,), spot=False)
+    assert only.valid_up_to(0.05)[60.0] == 0.0 and only.to_dict()["valid_up_to"]["5pct"]["60"] == 0.0
+    code = main(["check", "--case", "oft", "--freqs", "60", "--levels", "20", "--no-plots", "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0
+    row = next(ln for ln in out.splitlines()[::-1] if ln.split()[:1] == ["60.00"])
+    assert row.split()[1:5] == ["<", "20", "<", "20"]  # validity table: below the lowest level checked
