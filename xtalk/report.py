@@ -6,13 +6,23 @@ blocks (:class:`Text`, :class:`Table`, :class:`Figure`, :class:`FigureRow`); :fu
 the same. Each section is one small function of :class:`Inputs`; the tuples
 :data:`CASE_SECTIONS` and :data:`PAPER_SECTIONS` list them in order.
 
-The case report includes the nonlinear validity envelope (:mod:`xtalk.timedomain`) and, with a
-measurement, its diagnosis (:mod:`xtalk.diagnose`); the paper report diagnoses the paper's
-"actual table" row. A section with nothing to show (no measurement given) says so instead of
-inventing content.
+Both reports open with a summary a test engineer reads in ten seconds (:func:`summary_section`,
+:func:`paper_summary_section`): the peaks, the worst cross-axis ratio against
+``analysis.crosstalk_limit`` and the band where it is exceeded, the validity of the linear model
+at the drive level (from the report's own nonlinear check) and the diagnosis verdict; the
+parameter tables follow. Results shared by the summary and the detailed sections are computed
+once per report (:meth:`Inputs.cached`). The case report includes the nonlinear validity envelope
+(:mod:`xtalk.timedomain`) and, with a measurement, its diagnosis (:mod:`xtalk.diagnose`); the
+paper report diagnoses the paper's "actual table" row. A section with nothing to show without an
+option says which option fills it (``run with --measured FILE``) instead of inventing content.
+Channels that are zero by symmetry read "no coupling: zero by symmetry". No absolute path of the
+machine appears (:func:`portable`: files are shown by name).
 
 The PDF is written with ReportLab (real text in embedded DejaVu Sans, the TrueType font that ships
-inside matplotlib, so µ, ², β and θ print; tables are ReportLab tables, not pictures). Both files
+inside matplotlib, so µ, ², β and θ print; tables are ReportLab tables, not pictures). Table cells
+wrap only at spaces, never inside a word: every column is at least as wide as its longest word, and
+a table whose longest words do not fit side by side is set in a smaller font. Figures are drawn to
+be printed at the page's width (no text below 6 pt on paper). Both files
 are rendered in memory first and then written through temporary files and renamed, so a failed run
 leaves the previous report in place.
 """
@@ -51,7 +61,7 @@ DPI = 150
 
 @dataclass(frozen=True)
 class Text:
-    """A paragraph of plain text; ``unavailable`` marks a "not available in this version" notice."""
+    """A paragraph of plain text; ``unavailable`` marks the notice of a section that needs an option."""
 
     text: str
     unavailable: bool = False
@@ -69,12 +79,15 @@ class Table:
         Cells, already formatted.
     caption : str
         Caption shown above the table.
+    emphasis : bool
+        Printed in the body's font size rather than the smaller table size (the summary).
 
     """
 
     header: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
     caption: str = ""
+    emphasis: bool = False
 
 
 @dataclass(frozen=True)
@@ -288,7 +301,7 @@ def summary_section(inp: Inputs) -> Section:
                 f"Case {c.name}: {c.title}. Sine drive e_d = {bode['drive_V']:g} V, band {band[0]:g}-{band[1]:g} Hz; "
                 f"cross-axis ratio limit {ct['limit']:g} (analysis.crosstalk_limit). Details and parameters follow."
             ),
-            Table(("", "result"), tuple(rows)),
+            Table(("", "result"), tuple(rows), emphasis=True),
         ),
     )
 
@@ -844,7 +857,7 @@ h1 { font-size: 1.5em; } h2 { border-bottom: 1px solid #ccc; margin-top: 2em; }
 table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.85em; }
 caption { text-align: left; font-style: italic; padding-bottom: 0.3em; }
 th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: left; vertical-align: top; }
-th { background: #eee; }
+th { background: #eee; } table.summary { font-size: 1em; }
 figure { margin: 1em 0; } figure img { max-width: 100%; height: auto; border: 1px solid #ddd; }
 figcaption { font-size: 0.85em; font-style: italic; }
 .row { display: flex; gap: 0.5em; } .row figure { flex: 1; min-width: 0; }
@@ -865,7 +878,8 @@ def _html_block(b: Block) -> str:
         head = "".join(f"<th>{_e(h)}</th>" for h in b.header)
         body = "".join("<tr>" + "".join(f"<td>{_e(c)}</td>" for c in row) + "</tr>" for row in b.rows)
         cap = f"<caption>{_e(b.caption)}</caption>" if b.caption else ""
-        return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        cls = ' class="summary"' if b.emphasis else ""
+        return f"<table{cls}>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
     if isinstance(b, Figure):
         w, h = b.size_px
         src = "data:image/png;base64," + base64.b64encode(b.png).decode("ascii")
@@ -912,7 +926,9 @@ def _fonts() -> tuple[str, str]:
 
 
 #: Font sizes tried for a PDF table, largest first, until its longest words fit side by side [pt].
-TABLE_FONT_SIZES = (7.0, 6.5, 6.0, 5.5, 5.0)
+TABLE_FONT_SIZES = (9.0, 8.0, 7.0, 6.5, 6.0, 5.5, 5.0)
+#: Largest font size of an ordinary table; an emphasised one starts at the body's 9 pt [pt].
+TABLE_FONT_PT = 7.0
 #: Horizontal padding of a PDF table cell (ReportLab's default 6 pt each side, with margin) [pt].
 CELL_PAD = 13.0
 
@@ -1019,9 +1035,9 @@ def pdf(report: Report) -> bytes:
             return [p(b.text, body)]
         if isinstance(b, Table):
             portable_b = Table(
-                tuple(portable(h) for h in b.header), tuple(tuple(portable(c) for c in r) for r in b.rows), b.caption
+                tuple(portable(h) for h in b.header), tuple(tuple(portable(c) for c in r) for r in b.rows)
             )
-            for size in TABLE_FONT_SIZES:
+            for size in TABLE_FONT_SIZES if b.emphasis else [x for x in TABLE_FONT_SIZES if x <= TABLE_FONT_PT]:
                 widths = _col_widths(portable_b, width, regular, bold, size)
                 if _words_fit(portable_b, widths, regular, bold, size):
                     break
