@@ -443,3 +443,21 @@ def test_paper_report_figures_are_readable_at_page_size(paper_cases):
     assert 8 * PAGE_WIDTH_IN / 3 / 8.0 < 0.4 * MIN_PRINTED_FONT_PT
     paper_figs = next(s for s in report.PAPER_SECTIONS if s.__name__ == "paper_figures_section")
     assert paper_figs is report.paper_figures_section
+
+
+def test_cli_report_names_the_option_an_empty_section_needs(capsys, tmp_path, monkeypatch):
+    tiny = report.Report(
+        "basic",
+        "tiny",
+        (
+            report.Section("Summary", (report.Text("ok"),)),
+            report.unavailable("Diagnosis against a measurement", "No measurement given", "--measured FILE"),
+        ),
+    )
+    monkeypatch.setattr(report, "case_report", lambda *a, **k: tiny)
+    assert main(["report", "--case", "basic", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "section 'Diagnosis against a measurement' is empty: run with --measured FILE" in out
+    assert "not available" not in out.lower()
+    page = (tmp_path / "index.html").read_text(encoding="utf-8")
+    assert "No measurement given: run with --measured FILE." in page

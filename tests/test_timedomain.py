@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -325,7 +326,8 @@ def test_cli_rejects_bad_levels_and_frequencies(capsys, argv, needle):
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_cli_check_json_contract_and_figures(capsys, tmp_path):
+def test_cli_check_json_contract_and_figures(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)  # the bar shows on a terminal only
     code = main(["check", "--case", "basic", "--freqs", "40,60", "--levels", "1,5", "--json", "--out", str(tmp_path)])
     out, err = capsys.readouterr()
     assert code == 0

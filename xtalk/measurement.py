@@ -32,6 +32,10 @@ CSV layout
 - Units are SI per input volt: ``(m/s^2)/V`` for ``a_*`` outputs, ``A/V`` for ``i_*``, ``N/V``
   for ``f_*``, ``m/V`` for ``d_*`` (spellings in :data:`UNIT_SPELLINGS`).
 
+This is xtalk's one CSV dialect: :func:`write_csv` (``xtalk frf --csv``) and
+:func:`xtalk.export.write_csv` (``xtalk export --format csv``, every output and input) write it,
+:func:`read_csv` and ``pandas.read_csv(path, comment="#")`` read it.
+
 Every loader checks: frequencies positive and strictly increasing, at least two of them, no NaN
 or infinity, channel names known to the model (:data:`OUTPUTS`, :data:`INPUTS`), units matching
 each channel's kind, both parts of each re/im or mag/phase pair present, magnitudes non-negative,
