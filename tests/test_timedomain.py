@@ -416,3 +416,12 @@ def test_valid_up_to_never_reports_a_contact_level(paper_cases, capsys):
     assert code == 0
     row = next(ln for ln in out.splitlines()[::-1] if ln.split()[:1] == ["60.00"])
     assert row.split()[1:5] == ["<", "20", "<", "20"]  # validity table: below the lowest level checked
+
+
+def test_spot_check_of_a_zero_channel_is_not_rounding_noise(paper_cases):
+    """Vertical drive of the basic case: a_h_center is zero by symmetry; its spot-check difference is
+    relative to the largest channel (ERROR_FLOOR), not a ratio of two rounding errors (was 260 %)."""
+    r = td.check(paper_cases["basic"], [60.0], levels=(5.0,), drive_input="e_v", spot=True)
+    assert r.spot is not None
+    assert abs(r.points[0].nonlinear["a_h_center"]) < 1e-9 * abs(r.points[0].nonlinear["a_v_edge"])
+    assert max(r.spot.fundamental_pct.values()) < 1e-4

@@ -432,7 +432,9 @@ class SpotCheck:
     deviation : float
         Largest state deviation over the last period relative to each state's amplitude [1].
     fundamental_pct : dict
-        Channel -> difference of the drive-frequency amplitude, time domain vs collocation [%].
+        Channel -> difference of the drive-frequency amplitude, time domain vs collocation,
+        relative to the channel's amplitude but at least ``ERROR_FLOOR`` times the largest
+        channel's (a channel that is zero by symmetry holds rounding noise only) [%].
     t : numpy.ndarray
         Time of the integrated history [s].
     outputs : dict
@@ -988,9 +990,11 @@ def _spot(model: _Model, point: Point, periods: int) -> SpotCheck:
     xdot = model.fun_many(xs.T, np.outer(e_amp, np.sin(omega * t))).T
     ys = model.outputs(xdot)
     fund = {}
+    ref = max(abs(v) for v in point.nonlinear.values())
     for c, y in ys.items():
         y_td = harmonics(y[-SAMPLES - 1 : -1])[0]
-        fund[c] = float(100 * abs(y_td - point.nonlinear[c]) / abs(point.nonlinear[c]))
+        den = max(abs(point.nonlinear[c]), ERROR_FLOOR * ref, 1e-300)
+        fund[c] = float(100 * abs(y_td - point.nonlinear[c]) / den)
     return SpotCheck(point.freq_hz, point.level, periods, deviation, fund, t, ys)
 
 
