@@ -424,7 +424,7 @@ MIN_PRINTED_FONT_PT = 6.0
 PAGE_WIDTH_IN = 180 / 25.4
 
 
-def test_paper_report_figures_are_readable_at_page_size(paper_cases):
+def test_report_figures_are_readable_at_page_size(paper_cases):
     from xtalk import plots
 
     figures = []
@@ -434,6 +434,11 @@ def test_paper_report_figures_are_readable_at_page_size(paper_cases):
             plots.paper_figure(arrays["omega"], report._amplitudes(data, arrays), arrays["peaks"], c.title, 0.02)
         )
         figures.append(report._mode_figure(c, summary.modes_summary(c)[1]))
+    # and the case report's own figures
+    c = paper_cases["basic"]
+    data, b = summary.bode(c)
+    figures.append(plots.bode_figure(b["lin"], b["omega"], b["response"], c.title))
+    figures.append(plots.crosstalk_figure(summary.crosstalk_summary(c)[1]["results"], c.title))
     for fig in figures:
         scale = min(1.0, PAGE_WIDTH_IN / fig.get_figwidth())
         sizes = [t.get_fontsize() for t in fig.findobj(plots.matplotlib.text.Text) if t.get_text().strip()]

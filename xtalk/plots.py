@@ -121,7 +121,7 @@ def paper_figure(
 
 def crosstalk_figure(results: list[CrossTalk], title: str) -> Figure:
     """Cross-talk transfer function magnitude and cross-axis ratio vs frequency, with the limit."""
-    fig, axes = plt.subplots(2, len(results), sharex=True, figsize=(5 * len(results), 6), squeeze=False)
+    fig, axes = plt.subplots(2, len(results), sharex=True, figsize=(4.5 * len(results), 6), squeeze=False)
     for j, ct in enumerate(results):
         f = ct.omega / (2 * np.pi)
         axes[0, j].set_ylabel(f"|{ct.cross_output} / {ct.input}| [(m/s²)/V]")
