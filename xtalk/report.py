@@ -298,7 +298,7 @@ def summary_section(inp: Inputs) -> Section:
         "Summary",
         (
             Text(
-                f"Case {c.name}: {c.title}. Sine drive e_d = {bode['drive_V']:g} V, band {band[0]:g}-{band[1]:g} Hz; "
+                f"Case {c.name}: {c.heading}. Sine drive e_d = {bode['drive_V']:g} V, band {band[0]:g}-{band[1]:g} Hz; "
                 f"cross-axis ratio limit {ct['limit']:g} (analysis.crosstalk_limit). Details and parameters follow."
             ),
             Table(("", "result"), tuple(rows), emphasis=True),
