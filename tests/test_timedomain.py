@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -236,7 +237,7 @@ def test_contact_is_a_result_with_its_level_and_frequency(paper_cases, capsys):
     assert not low.contact and low.min_gap_m > td.CONTACT_FRACTION * c["bearing.h0"]
     assert high.contact and high.min_gap_m <= td.CONTACT_FRACTION * c["bearing.h0"] * (1 + 1e-9)
     assert r.contacts == [(60.0, 20.0)]
-    assert r.valid_up_to(0.05)[60.0] <= 20.0
+    assert r.valid_up_to(0.05)[60.0] == 1.0  # level 1 (error 4.4 %) is the last valid level; 20 is contact
     data = r.to_dict()
     json.dumps(data, allow_nan=False)  # no NaN anywhere in the contract
     hit = data["points"][1]
@@ -325,7 +326,8 @@ def test_cli_rejects_bad_levels_and_frequencies(capsys, argv, needle):
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_cli_check_json_contract_and_figures(capsys, tmp_path):
+def test_cli_check_json_contract_and_figures(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)  # the bar shows on a terminal only
     code = main(["check", "--case", "basic", "--freqs", "40,60", "--levels", "1,5", "--json", "--out", str(tmp_path)])
     out, err = capsys.readouterr()
     assert code == 0
@@ -397,3 +399,29 @@ def test_both_inputs_in_phase_superpose_in_the_linear_limit(paper_cases):
         assert both.nonlinear[ch] == pytest.approx(both.linear[ch], rel=1e-5)
     with pytest.raises(InputError, match="drive"):
         td.check(c, [90.0], drive_input="e_x")
+
+
+def test_valid_up_to_never_reports_a_contact_level(paper_cases, capsys):
+    """OFT at 60 Hz: film contact at level 20; the validity must end below it, not at it."""
+    r = td.check(paper_cases["oft"], [60.0], levels=(1.0, 10.0, 20.0), spot=False)
+    low, mid, high = r.points
+    assert (
+        not low.contact and high.contact and not mid.contact and mid.max_error < 0.9
+    )  # the 90 % threshold is passed only by contact
+    assert r.valid_up_to(0.9)[60.0] == 10.0  # the last level checked without contact, not 20
+    only = td.check(paper_cases["oft"], [60.0], levels=(20.0,), spot=False)
+    assert only.valid_up_to(0.05)[60.0] == 0.0 and only.to_dict()["valid_up_to"]["5pct"]["60"] == 0.0
+    code = main(["check", "--case", "oft", "--freqs", "60", "--levels", "20", "--no-plots", "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0
+    row = next(ln for ln in out.splitlines()[::-1] if ln.split()[:1] == ["60.00"])
+    assert row.split()[1:5] == ["<", "20", "<", "20"]  # validity table: below the lowest level checked
+
+
+def test_spot_check_of_a_zero_channel_is_not_rounding_noise(paper_cases):
+    """Vertical drive of the basic case: a_h_center is zero by symmetry; its spot-check difference is
+    relative to the largest channel (ERROR_FLOOR), not a ratio of two rounding errors (was 260 %)."""
+    r = td.check(paper_cases["basic"], [60.0], levels=(5.0,), drive_input="e_v", spot=True)
+    assert r.spot is not None
+    assert abs(r.points[0].nonlinear["a_h_center"]) < 1e-9 * abs(r.points[0].nonlinear["a_v_edge"])
+    assert max(r.spot.fundamental_pct.values()) < 1e-4

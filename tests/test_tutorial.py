@@ -16,6 +16,6 @@ def test_tutorial_runs(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for name in ("bode_crosstalk.png", "pitch_mode.png", "sweep_h0.png", "measured.csv", "afl_diagnosed.toml"):
         assert (tmp_path / name).stat().st_size > 0, name
-    assert "afl+bearing_h0 {'bearing.h0': '50um'}" in proc.stdout
+    assert "afl+bearing_h0 {'bearing.h0': '50 um'}" in proc.stdout
     assert "['mount_pitch_compliance']" in proc.stdout  # the hidden effect is named
     assert 'extends = "' in (tmp_path / "afl_diagnosed.toml").read_text()

@@ -7,11 +7,11 @@ import numpy as np
 from . import bearing
 from .case import Case
 from .convert import as_plant
-from .frequency import crosstalk, frf, grid, peaks
+from .frequency import ZERO_REASON, Peak, crosstalk, frf, grid, peaks
 from .model import Plant, linearize, matrices
 from .modes import modes
 
-__all__ = ["PAPER_FORCE_N", "bode", "crosstalk_summary", "info", "modes_summary", "nominal_force"]
+__all__ = ["PAPER_FORCE_N", "bode", "crosstalk_summary", "info", "modes_summary", "nominal_force", "peak_entry"]
 
 #: The force the paper quotes for e_d = 0.02 V (§5.1) [N].
 PAPER_FORCE_N = 1328.0
@@ -86,6 +86,24 @@ def info(model: Case | Plant) -> dict:
     }
 
 
+def peak_entry(p: Peak) -> dict:
+    """One channel of a ``peaks`` table in JSON: frequency and amplitude, or null with the reason.
+
+    A structurally zero channel keeps the keys ``freq_hz`` and ``accel_mps2`` (as null), so
+    readers of the numbers do not break, and says why: ``"zero_by_symmetry": true`` and
+    ``"reason": "no coupling: zero by symmetry"``.
+
+    Parameters
+    ----------
+    p : Peak
+        The channel's peak (:func:`xtalk.frequency.peaks`).
+
+    """
+    if p.zero_by_symmetry:
+        return {"freq_hz": None, "accel_mps2": None, "zero_by_symmetry": True, "reason": ZERO_REASON}
+    return {"freq_hz": p.freq_hz, "accel_mps2": p.amplitude, "zero_by_symmetry": False}
+
+
 def bode(model: Case | Plant) -> tuple[dict, dict]:
     """Peak table under horizontal drive (and vertical drive) plus the arrays to plot.
 
@@ -109,11 +127,8 @@ def bode(model: Case | Plant) -> tuple[dict, dict]:
     pk = peaks(lin, omega, e_d, "e_h", response=h)
     pv = peaks(lin, omega, e_d, "e_v", response=h)
 
-    def table(result):  # a channel that is zero by symmetry has no peak frequency: null in JSON
-        return {
-            n: {"freq_hz": None if np.isnan(p.omega) else p.freq_hz, "accel_mps2": p.amplitude}
-            for n, p in result.items()
-        }
+    def table(result):
+        return {n: peak_entry(p) for n, p in result.items()}
 
     data = {
         "case": case.name,
@@ -150,12 +165,22 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
     f = omega / (2 * np.pi)
 
     def part(ct):
+        if ct.zero_by_symmetry:  # the same keys, null: its "worst ratio" would be rounding noise
+            return {
+                "peak_ratio": None,
+                "peak_ratio_freq_hz": None,
+                "peak_transfer_mps2_per_V": None,
+                "exceeds_limit_hz": [],
+                "zero_by_symmetry": True,
+                "reason": ZERO_REASON,
+            }
         k = ct.peak_index
         return {
             "peak_ratio": float(ct.ratio[k]),
             "peak_ratio_freq_hz": float(f[k]),
             "peak_transfer_mps2_per_V": float(np.abs(ct.transfer).max()),
             "exceeds_limit_hz": ct.exceeded_hz,
+            "zero_by_symmetry": False,
         }
 
     data = {"case": case.name, **part(ch), "limit": limit, "vertical_drive": part(cv)}

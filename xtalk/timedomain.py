@@ -466,7 +466,9 @@ class SpotCheck:
     deviation : float
         Largest state deviation over the last period relative to each state's amplitude [1].
     fundamental_pct : dict
-        Channel -> difference of the drive-frequency amplitude, time domain vs collocation [%].
+        Channel -> difference of the drive-frequency amplitude, time domain vs collocation,
+        relative to the channel's amplitude but at least ``ERROR_FLOOR`` times the largest
+        channel's (a channel that is zero by symmetry holds rounding noise only) [%].
     t : numpy.ndarray
         Time of the integrated history [s].
     outputs : dict
@@ -568,9 +570,11 @@ class Check:
 
         Interpolated between the two bracketing levels in log-log coordinates; below the first
         level, extrapolated with the error proportional to level^2 (the cubic term of the
-        opposed-film force dominates at small amplitude). A contact point counts as exceeding
-        every threshold, and the crossing is then put at the first contact level. None: the
-        error stays below the threshold at every level checked.
+        opposed-film force dominates at small amplitude). A level with film contact (or with no
+        steady state) is never reported as valid: the linearisation then holds up to the last
+        level checked below it without contact (the error between the two is not known, so this
+        is a lower bound), or to level 0.0 when contact occurs already at the lowest level
+        checked. None: the error stays below the threshold at every level checked.
 
         Parameters
         ----------
@@ -587,7 +591,7 @@ class Check:
                 err = p.max_error
                 if err > threshold:
                     if p.contact or not p.converged:
-                        result[f] = p.level
+                        result[f] = 0.0 if prev is None else prev.level
                     elif prev is None:
                         result[f] = p.level * np.sqrt(threshold / err)
                     else:
@@ -1071,9 +1075,11 @@ def _spot(model: _Model, point: Point, periods: int) -> SpotCheck:
     xdot = model.fun_many(xs.T, np.outer(e_amp, np.sin(omega * t))).T
     ys = model.outputs(xdot)
     fund = {}
+    ref = max(abs(v) for v in point.nonlinear.values())
     for c, y in ys.items():
         y_td = harmonics(y[-SAMPLES - 1 : -1])[0]
-        fund[c] = float(100 * abs(y_td - point.nonlinear[c]) / abs(point.nonlinear[c]))
+        den = max(abs(point.nonlinear[c]), ERROR_FLOOR * ref, 1e-300)
+        fund[c] = float(100 * abs(y_td - point.nonlinear[c]) / den)
     return SpotCheck(point.freq_hz, point.level, periods, deviation, fund, t, ys)
 
 
