@@ -138,6 +138,44 @@ def test_magnitude_only_and_coherence_roundtrip(tmp_path, basic_lin, basic_omega
     assert header == "freq_hz,a_h_center/e_h:mag,a_h_center/e_h:coh,a_v_edge/e_h:mag,a_v_edge/e_h:coh"
 
 
+@pytest.mark.parametrize("name", ["a.csv", "a.uff", "b.uff"])
+def test_number_of_averages_roundtrips(tmp_path, basic_lin, basic_omega, name):
+    m = measurement.synthesize(basic_lin, basic_omega[:20], noise=0.0)
+    coh = np.full(m.response.shape, 0.97)
+    est = measurement.Measurement(m.omega, m.channels, m.response, True, coh, "estimated", m.units, averages=60)
+    path = tmp_path / name
+    if name.endswith("csv"):
+        measurement.write_csv(est, path)
+        assert "# averages: 60" in path.read_text().splitlines()
+    else:
+        measurement.write_uff(est, path, binary=name.startswith("b"))
+        sets = pyuff.UFF(str(path)).read_sets()
+        assert all(str(s["id4"]).strip() == "averages: 60" for s in sets)  # ID line 4 of every data-set
+    back = measurement.load(path)
+    assert back.averages == 60
+    np.testing.assert_allclose(back.coherence, coh, rtol=UFF_DATA_TOL)
+    # data without the number (model FRFs) stay without it
+    measurement.write_csv(m, tmp_path / "none.csv")
+    measurement.write_uff(m, tmp_path / "none.uff")
+    assert measurement.load(tmp_path / "none.csv").averages is None
+    assert measurement.load(tmp_path / "none.uff").averages is None
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "2.5", "many"])
+def test_bad_averages_line_names_the_line(tmp_path, value):
+    path = tmp_path / "bad.csv"
+    path.write_text(f"# units: (m/s^2)/V\n# averages: {value}\nfreq_hz,a_v_edge/e_h:mag\n5,1\n6,1\n")
+    with pytest.raises(InputError, match=r"bad.csv: line 2: averages .*positive integer"):
+        measurement.load(path)
+
+
+def test_measurement_refuses_a_bad_number_of_averages(basic_lin, basic_omega):
+    m = measurement.synthesize(basic_lin, basic_omega[:5])
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="averages"):
+            measurement.Measurement(m.omega, m.channels, m.response, True, None, "x", m.units, averages=bad)
+
+
 def test_per_channel_units_line(tmp_path, basic_lin, basic_omega):
     m = measurement.synthesize(basic_lin, basic_omega[:5], [("a_v_edge", "e_h"), ("i_h", "e_h"), ("f_v", "e_v")])
     measurement.write_csv(m, tmp_path / "u.csv")

@@ -202,12 +202,24 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Options of ``xtalk frf`` that only the virtual random test (``--estimate h1``) takes.
+_H1_OPTIONS = ("averages", "level", "resolution", "duration", "sensor_noise")
+
+
 def cmd_frf(args: argparse.Namespace) -> int:
-    """Write the model's FRF as a synthetic measurement (CSV or UFF 58), optionally with seeded noise."""
+    """Write the model's FRF, or a virtual random test's H1, as a measurement (CSV or UFF 58)."""
     import numpy as np
 
     from . import measurement, model
 
+    if args.estimate == "h1":
+        return _frf_h1(args)
+    given = [o for o in _H1_OPTIONS if getattr(args, o) is not None]
+    if given:
+        raise InputError(
+            f"--{', --'.join(o.replace('_', '-') for o in given)}: only with --estimate h1 (the virtual random test); "
+            "expected --estimate h1, or no such option for the model's FRF."
+        )
     if args.magphase and args.csv is None:
         raise InputError("--magphase applies to --csv only; UFF 58 stores complex data.")
     if args.binary and args.uff is None:
@@ -238,16 +250,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
     m = measurement.synthesize(
         model.linearize(model.assemble(c)), omega, channels, args.noise, args.seed, case_name=name
     )
-    if args.csv is not None:
-        path, fmt = measurement.write_csv(m, args.csv, form="magphase" if args.magphase else "reim"), "csv"
-    else:
-        try:
-            path, fmt = measurement.write_uff(m, args.uff, binary=args.binary), "uff"
-        except ValueError:
-            raise InputError(
-                f"--uff {args.uff}: neighbouring frequencies differ in less than ASCII UFF's 6 significant digits; "
-                "expected a coarser grid (--points) or --binary (UFF 58b, full precision)."
-            ) from None
+    path, fmt = _write_measurement(args, m)
     data = {
         "case": c.name,
         "file": str(path),
@@ -261,6 +264,77 @@ def cmd_frf(args: argparse.Namespace) -> int:
         "source": m.source,
     }
     _emit(args, data, f"wrote {path}: {', '.join(m.names)}, {points} points {fmin:g}-{fmax:g} Hz, {m.source}")
+    return 0
+
+
+def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
+    from . import measurement
+
+    if args.csv is not None:
+        return measurement.write_csv(m, args.csv, form="magphase" if args.magphase else "reim"), "csv"
+    try:
+        return measurement.write_uff(m, args.uff, binary=args.binary), "uff"
+    except ValueError:
+        raise InputError(
+            f"--uff {args.uff}: neighbouring frequencies differ in less than ASCII UFF's 6 significant digits; "
+            "expected a coarser grid (--points or --resolution) or --binary (UFF 58b, full precision)."
+        ) from None
+
+
+def _frf_h1(args: argparse.Namespace) -> int:
+    """``xtalk frf --estimate h1``: H1 and coherence of a virtual random test on the nonlinear model."""
+    from . import measurement, virtualtest
+
+    for opt, why in (
+        ("noise", "use --sensor-noise for the virtual test's sensor noise"),
+        ("points", "the lines follow from --resolution"),
+        ("like", "the lines follow from --resolution and --fmin/--fmax"),
+    ):
+        if getattr(args, opt) not in (None, 0.0):
+            raise InputError(
+                f"--{opt} applies to --estimate model only ({why}); expected it dropped with --estimate h1."
+            )
+    if args.magphase and args.csv is None:
+        raise InputError("--magphase applies to --csv only; UFF 58 stores complex data.")
+    if args.binary and args.uff is None:
+        raise InputError("--binary applies to --uff only (binary UFF 58b).")
+    c = _load(args)
+    channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
+    r = virtualtest.random_test(
+        c,
+        channels,
+        level=1.0 if args.level is None else args.level,
+        averages=virtualtest.AVERAGES if args.averages is None else args.averages,
+        resolution=args.resolution,
+        duration=args.duration,
+        fmin=args.fmin,
+        fmax=args.fmax,
+        sensor_noise=0.0 if args.sensor_noise is None else args.sensor_noise,
+        seed=args.seed,
+    )
+    m = r.measurement
+    path, fmt = _write_measurement(args, m)
+    data = {
+        "case": c.name,
+        "file": str(path),
+        "format": fmt,
+        "estimate": "h1",
+        "channels": list(m.names),
+        "units": list(m.units),
+        "source": m.source,
+        "virtual_test": r.to_dict(),
+    }
+    d = r.to_dict()
+    text = [
+        f"wrote {path}: {', '.join(m.names)}, {d['points']} lines {m.freq_hz[0]:g}-{m.freq_hz[-1]:g} Hz",
+        f"virtual random test on the nonlinear model: drive {r.drive_rms:.4g} V RMS (level {r.level:g} x drive.level) "
+        f"over {r.band_hz[0]:g}-{r.band_hz[1]:g} Hz on {', '.join(dict.fromkeys(i for _, i in m.channels))} in turn",
+        f"H1 and coherence: {r.averages} averages, Hann, 50 % overlap, resolution {r.resolution:g} Hz, "
+        f"sample rate {r.sample_rate:g} Hz (a DAQ records {r.duration:.4g} s per input)",
+        f"sensor noise {r.sensor_noise:g} of the signal RMS, seed {r.seed}; lowest coherence {d['min_coherence']:.4f}; "
+        f"smallest film gap {r.min_gap * 1e6:.3g} um ({d['min_gap_over_h0']:.0%} of h0, film {r.min_gap_film})",
+    ]
+    _emit(args, data, "\n".join(text))
     return 0
 
 
@@ -964,14 +1038,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cases-dir", type=Path, default=None)
     p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser(
-        "frf", help="write the model's FRF as a synthetic measurement (CSV or UFF 58), with seeded noise"
+        "frf",
+        help="write the model's FRF (or, --estimate h1, a virtual random test's H1 and coherence) as a measurement",
     )
     _common(p, out=False)
     dest = p.add_mutually_exclusive_group(required=True)
     dest.add_argument("--csv", type=Path, help="write CSV (layout in the README, 'Measured data')")
     dest.add_argument("--uff", type=Path, help="write UFF data-sets 58 (.uff or .unv)")
     p.add_argument("--noise", type=float, default=0.0, help="relative RMS of multiplicative complex noise (default 0)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise generator (default 0)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the noise generator (h1: of the drive and sensor noise) (default 0)",
+    )
     p.add_argument("--fmin", type=float, default=None, help="lowest frequency [Hz] (default: the case's analysis.fmin)")
     p.add_argument(
         "--fmax", type=float, default=None, help="highest frequency [Hz] (default: the case's analysis.fmax)"
@@ -993,6 +1073,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--magphase", action="store_true", help="CSV with :mag and :phase_deg columns instead of :re/:im")
     p.add_argument("--binary", action="store_true", help="UFF 58b binary (full precision) instead of ASCII")
+    p.add_argument(
+        "--estimate",
+        choices=("model", "h1"),
+        default="model",
+        help="model: the linear model's FRF (default); h1: H1 and coherence of a virtual random test on the "
+        "nonlinear model (Welch, Hann, 50 %% overlap)",
+    )
+    p.add_argument("--averages", type=int, default=None, help="h1: number of Welch averages per input (default 60)")
+    p.add_argument(
+        "--level",
+        type=float,
+        default=None,
+        help="h1: RMS of the random drive as a multiple of the case's drive.level (default 1)",
+    )
+    res = p.add_mutually_exclusive_group()
+    res.add_argument("--resolution", type=float, default=None, help="h1: frequency resolution [Hz] (default 0.25)")
+    res.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="h1: acquisition time per input [s] of one record with 50 %% overlap; sets the resolution",
+    )
+    p.add_argument(
+        "--sensor-noise",
+        type=float,
+        default=None,
+        help="h1: white sensor noise, in-band RMS relative to each channel's signal RMS (default 0)",
+    )
     p.set_defaults(func=cmd_frf)
     p = sub.add_parser("report", help="HTML and PDF report of a case (or --paper: the reproduction of Tables 2-3)")
     _common(p)

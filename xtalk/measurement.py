@@ -22,8 +22,9 @@ CSV layout
 
 - Leading comment lines ``# key: value``. ``units`` is required: either one unit for every channel
   or a comma-separated list with one unit per channel, in the order the channels first appear in
-  the header. ``source`` is optional (default: the file's path). Other keys are kept out of the
-  data and ignored; lines starting with ``#`` later in the file and blank lines are skipped.
+  the header. ``source`` is optional (default: the file's path). ``averages`` is optional: the
+  number of spectral averages behind the FRF and coherence estimates (a positive integer). Other
+  keys are kept out of the data and ignored; lines starting with ``#`` later in the file and blank lines are skipped.
 - Then one header row: ``freq_hz`` [Hz] first, then per channel ``<output>/<input>:<part>``, where
   the parts are either ``re`` and ``im``, or ``mag`` and ``phase_deg`` [degrees], or ``mag`` alone
   (a magnitude-only measurement: ``has_phase`` is False for the whole file), optionally ``coh``
@@ -49,7 +50,10 @@ record 9 (ordinate numerator) axis label = output name, units label = its unit (
 ``<output>/<input>``, ID line 2 the source. Response/reference node and direction are written for
 other software (node = 1 + index in :data:`OUTPUTS` / 101 + index in :data:`INPUTS`, direction +1
 for horizontal ``_h`` signals, +3 for the others) and ignored on reading. Coherence, where present,
-is a data-set 58 of function type 6 (coherence) with the same labels and real data. The ASCII
+is a data-set 58 of function type 6 (coherence) with the same labels and real data. Data-set 58
+has no field for the number of averages; where known it is written as ``averages: N`` in ID line
+4 (record 4, free text) of every data-set, and read from there (other ID line 4 text is ignored).
+The ASCII
 abscissa field is E13.5, so frequencies round-trip to 6 significant digits (relative 5e-6); the
 data fields are E20.11 (12 digits); binary 58b keeps all 16.
 
@@ -142,6 +146,9 @@ class Measurement:
         Where the data came from: the file, or ``"synthetic: <case> ..."``.
     units : tuple of str
         Canonical unit of each channel, e.g. ``"(m/s^2)/V"``.
+    averages : int or None
+        Number of spectral averages behind an estimated FRF and its coherence, or None (model data,
+        or not recorded) [1].
 
     """
 
@@ -152,6 +159,7 @@ class Measurement:
     coherence: np.ndarray | None
     source: str
     units: tuple[str, ...]
+    averages: int | None = None
 
     def __post_init__(self) -> None:
         n, m = np.shape(self.omega)[0], len(self.channels)
@@ -159,6 +167,10 @@ class Measurement:
             raise ValueError(f"Measurement.response has shape {np.shape(self.response)}; expected ({n}, {m})")
         if self.coherence is not None and np.shape(self.coherence) != (n, m):
             raise ValueError(f"Measurement.coherence has shape {np.shape(self.coherence)}; expected ({n}, {m})")
+        if self.averages is not None and (
+            isinstance(self.averages, bool) or int(self.averages) != self.averages or self.averages < 1
+        ):
+            raise ValueError(f"Measurement.averages is {self.averages!r}; expected a positive integer or None")
         if len(self.units) != m:
             raise ValueError(f"Measurement.units has {len(self.units)} entries; expected one per channel ({m})")
         for out, inp in self.channels:
@@ -374,7 +386,24 @@ def read_csv(path: str | Path) -> Measurement:
                 )
             coherence[:, j] = c
     source = meta["source"][1] if "source" in meta and meta["source"][1] else str(path)
-    return Measurement(2 * np.pi * data[:, 0], channels, response, has_phase, coherence, source, units)
+    averages = None
+    if "averages" in meta:
+        line, text = meta["averages"]
+        averages = _averages(text, f"{path}: line {line}")
+    return Measurement(2 * np.pi * data[:, 0], channels, response, has_phase, coherence, source, units, averages)
+
+
+def _averages(text: str, where: str) -> int:
+    """The number of averages from a file's text, or an :class:`InputError` naming ``where``."""
+    try:
+        n = int(text.strip())
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise InputError(
+            f"{where}: averages {text.strip()[:40]!r}; expected a positive integer (number of spectral averages)."
+        )
+    return n
 
 
 def _csv_units(path: Path, meta: dict[str, tuple[int, str]], channels: tuple) -> tuple[str, ...]:
@@ -454,7 +483,10 @@ def write_csv(m: Measurement, path: str | Path, form: str = "reim") -> Path:
         cols += [values[p] for p in parts]
     table = np.column_stack(cols)
     units = m.units[0] if len(set(m.units)) == 1 else ", ".join(m.units)
-    text = [f"# units: {units}", f"# source: {m.source}", ",".join(header)]
+    text = [f"# units: {units}", f"# source: {m.source}"]
+    if m.averages is not None:
+        text.append(f"# averages: {m.averages}")
+    text.append(",".join(header))
     text += [",".join(f"{v:.17g}" for v in row) for row in table]
 
     def write(tmp: Path) -> None:
@@ -571,6 +603,11 @@ def read_uff(path: str | Path) -> Measurement:
         response = [np.abs(r).astype(complex) for r in response]
     src = str(frfs[channels[0]][1].get("id2", "")).strip()
     source = src if src and src != "NONE" else str(path)
+    n0, s0 = frfs[channels[0]]
+    id4 = str(s0.get("id4", "")).strip()
+    averages = None
+    if id4.lower().startswith("averages:"):
+        averages = _averages(id4.partition(":")[2], f"{path}: data-set {n0} (type 58), record 4 (ID line 4)")
     return Measurement(
         2 * np.pi * freq,
         channels,
@@ -579,6 +616,7 @@ def read_uff(path: str | Path) -> Measurement:
         np.column_stack(coherence) if cohs else None,
         source,
         tuple(units),
+        averages,
     )
 
 
@@ -596,6 +634,7 @@ def _uff_set(m: Measurement, j: int, func_type: int, data: np.ndarray, binary: b
         id1=f"{out}/{inp}",
         id2=m.source[:80],
         id3="written by xtalk",
+        id4="NONE" if m.averages is None else f"averages: {m.averages}",
         func_type=func_type,
         rsp_node=1 + OUTPUTS.index(out),
         rsp_dir=1 if out in _HORIZONTAL else 3,

@@ -1,0 +1,647 @@
+"""A virtual random-vibration test: the nonlinear model driven by random voltage, FRFs estimated as a DAQ does.
+
+Synthetic FRFs straight from the linear model are too kind to a diagnosis: no leakage, no
+averaging error, no film nonlinearity. This module runs the test a data-acquisition system runs
+on a real table, on the **nonlinear** model (:func:`xtalk.model.rhs_many`: every film with its full
+Eq. (2) load, both coil circuits, the same bodies and damping):
+
+**Drive.** Each input in turn (``e_h``, then ``e_v``, as the channels ask) gets Gaussian random
+voltage with a flat spectrum over the band ``[fmin, fmax]`` (widened by :data:`EDGE_LINES` lines
+on each side, so that no returned line sits on the drive's edge) and nothing outside it,
+synthesised in the frequency domain (:func:`random_drive`), with RMS = ``level`` x
+``drive.level`` exactly on every record (a random controller holds its drive level). ``level``
+is thus an **RMS** multiple of the paper's sine amplitude e_d: level 1 has the RMS of a sine of
+amplitude sqrt(2) e_d, but spread over the whole band, so near a resonance it is far gentler than
+the sine of ``xtalk check`` at the same level (and its Gaussian peaks reach 3-4 x the RMS).
+
+**Integration.** An exponential integrator on the fixed DAQ sample grid, with the model's linear
+part ``A`` (about the equilibrium) integrated exactly and the nonlinear remainder
+``N(x) = rhs(x) - A x`` (the film forces beyond their tangent) by second-order exponential
+Adams-Bashforth (ETD2, Cox & Matthews, J. Comput. Phys. 176, 2002, Eq. (6)):
+
+    x_{k+1} = E x_k + P1 B u_k + P2 B (u_{k+1} - u_k) + P1 N_k + P2 (N_k - N_{k-1}),
+
+``E = exp(A dt)``, ``P1 = dt phi1(A dt)``, ``P2 = dt phi2(A dt)`` (from one matrix exponential of
+an augmented matrix, Saad 1992, after balancing the states, which span metres, m/s and amperes).
+The input is a first-order hold between samples, for which the linear part is exact, so in the
+linear limit only the hold itself differs from the continuous drive: its response is
+``sinc^2(pi f dt)``, 1 - 0.2 % at the band top with the sample rate chosen below. Why not
+``solve_ivp``: a 60-average test is ~1e6 samples per input; an adaptive step on each costs
+minutes (``tests/benchmarks/bench_virtualtest.py`` measures it). Why exponential and not RK4:
+the linear part then has no stability limit and no error at all, so the step is set by what the
+data need, not by the fastest pole.
+
+**Sample rate** ``fs``: at least :data:`BAND_OVERSAMPLING` x ``fmax`` (the hold's droop) and at
+least :data:`POLE_OVERSAMPLING` x the fastest pole of the linear model (|lambda| dt <= 0.63, so
+the explicit treatment of the film nonlinearity, whose stiffening raises exactly those film
+modes, stays accurate), rounded up to a whole number of samples per segment. For the basic
+case: 40 x 200 Hz = 8 kHz (the fastest pole, 420 Hz, asks for 4.2 kHz).
+
+**Start and settling.** Each record's drive is periodic (FFT synthesis), so the *linear* response
+has an exact periodic steady state; every record starts there (discrete Fourier solution of the
+linear recursion above), and the linear part of the response is stationary from the first
+sample. What remains is the nonlinear part's start-up error, a few per cent of the response at
+most; the first ``ln(1/SETTLE_TOL) / sigma`` seconds are discarded (``sigma`` the slowest decay
+rate of the linear model; 2.3 s for the basic case).
+
+**Sensors.** The outputs are the linear model's signals (accelerations from the nonlinear state
+derivative). Sensor noise is white Gaussian over 0..fs/2 with an RMS in the drive band of
+``sensor_noise`` times the RMS of the channel's signal (so one number means the same SNR at
+every sample rate); the drive is recorded clean, as H1 assumes.
+
+**Estimation** (exactly Welch's method as a DAQ applies it, :func:`scipy.signal.csd` and
+:func:`scipy.signal.welch`): segments of ``1/resolution`` seconds, Hann window, 50 % overlap, no
+detrending; ``H1 = G_ue / G_uu`` and coherence ``|G_ue|^2 / (G_uu G_ee)`` averaged over
+``averages`` segments. Why 50 % overlap: the Hann window weights a segment's ends down to
+zero; overlapping by half gives those data full weight in the neighbouring segment, and the
+estimates of adjacent segments are then only 16.7 % correlated (Harris, Proc. IEEE 66, 1978,
+Table 1), so n overlapped averages carry nearly the information of n independent ones from half
+the record length; more overlap adds little. ``duration`` is what a DAQ would record per input
+for this: ``(1 + (averages - 1)/2) / resolution``. The simulation runs ``records`` independent
+records per input side by side (one vectorised integration, all columns at once), each after its
+own settling, and pools their segments: statistically the same estimator as one long record
+(the segments are windows of the same stationary process), at a fraction of the sequential
+steps.
+
+The result's :class:`~xtalk.measurement.Measurement` carries coherence and the number of
+averages, and is written by :func:`xtalk.measurement.write_csv` / :func:`~xtalk.measurement.write_uff`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm, matrix_balance
+
+from .case import Case
+from .errors import InputError
+from .measurement import DEFAULT_CHANNELS, Measurement, parse_channels, unit_for
+from .model import Linear, Plant, assemble, linearize, rhs_many
+from .timedomain import CONTACT_FRACTION
+
+#: Sample rate over the band's top frequency: first-order-hold droop sinc^2(pi/40) = 1 - 0.2 % [1].
+BAND_OVERSAMPLING = 40.0
+#: Sample rate over the fastest pole's frequency |lambda|/(2 pi): |lambda| dt <= 2 pi / 10 [1].
+POLE_OVERSAMPLING = 10.0
+#: The nonlinear start-up error decays to this fraction of itself before data are kept [1].
+SETTLE_TOL = 1e-2
+#: Welch segment overlap (Hann window) [1].
+OVERLAP = 0.5
+#: Default frequency resolution: 13 lines across the basic case's pitch resonance (2 zeta f = 3.3 Hz) [Hz].
+RESOLUTION_HZ = 0.25
+#: Default number of averages [1].
+AVERAGES = 60
+#: Default segments per simulated record (records = ceil(averages / this)) [1].
+SEGMENTS_PER_RECORD = 4
+#: The drive extends this many lines beyond the analysis band on each side, so that no returned line
+#: sits on the drive's edge (a Hann line averages the spectrum over +-2 lines) [1].
+EDGE_LINES = 4
+#: Samples integrated between checks of the film gaps (and per block of stored states) [1].
+CHUNK = 1024
+
+
+# --- the integrator --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Stepper:
+    """Exponential-integrator matrices of a linear model for one time step.
+
+    Attributes
+    ----------
+    dt : float
+        Time step [s].
+    E : numpy.ndarray
+        ``exp(A dt)`` [1].
+    P1, P2 : numpy.ndarray
+        ``dt phi1(A dt)`` and ``dt phi2(A dt)`` [s].
+    """
+
+    dt: float
+    E: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+
+
+def stepper(lin: Linear, dt: float) -> Stepper:
+    """``exp(A dt)``, ``dt phi1(A dt)``, ``dt phi2(A dt)`` from one exponential of an augmented matrix.
+
+    ``expm([[A dt, I, 0], [0, 0, I], [0, 0, 0]])`` has ``[exp(A dt), phi1(A dt), phi2(A dt)]`` as its
+    first block row (Saad, SIAM J. Numer. Anal. 29, 1992); ``A`` is balanced first.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    dt : float
+        Time step [s].
+    """
+    a_bal, (scale, _) = matrix_balance(lin.A, permute=False, separate=True)
+    n = a_bal.shape[0]
+    m = np.zeros((3 * n, 3 * n))
+    m[:n, :n] = a_bal * dt
+    m[:n, n : 2 * n] = np.eye(n)
+    m[n : 2 * n, 2 * n :] = np.eye(n)
+    big = expm(m)
+
+    def back(block: np.ndarray) -> np.ndarray:
+        return scale[:, None] * block / scale[None, :]
+
+    return Stepper(dt, back(big[:n, :n]), dt * back(big[:n, n : 2 * n]), dt * back(big[:n, 2 * n :]))
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Samples of a simulated run.
+
+    Attributes
+    ----------
+    signals : tuple of str
+        Names of the stored signals: outputs of the linear model, or its state names.
+    values : numpy.ndarray
+        Shape (n_kept, n_signals, n_runs): outputs (deviations from the equilibrium, as the
+        linear model's outputs) or absolute states, from sample ``keep_from`` on [SI].
+    min_gap : float
+        Smallest film gap met over the whole run [m].
+    min_gap_film : str
+        The film pair where it occurred.
+    """
+
+    signals: tuple[str, ...]
+    values: np.ndarray
+    min_gap: float
+    min_gap_film: str
+
+
+def simulate(
+    plant: Plant,
+    e: np.ndarray,
+    dt: float,
+    outputs: Sequence[str] | None = None,
+    keep_from: int = 0,
+    start: np.ndarray | None = None,
+    lin: Linear | None = None,
+) -> Simulation:
+    """Integrate the nonlinear model under sampled drive signals (first-order hold between samples).
+
+    ETD2 exponential integrator of the module docstring; many runs at once (columns).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    e : numpy.ndarray
+        Drive samples, shape (n_samples, 2, n_runs), inputs ``(e_h, e_v)`` at times ``k dt`` [V].
+    dt : float
+        Sample interval [s].
+    outputs : sequence of str, optional
+        Outputs of the linear model to store (default: the full states).
+    keep_from : int
+        First sample stored [1].
+    start : numpy.ndarray, optional
+        Initial deviation from :attr:`Plant.x0`, shape (n_states, n_runs) (default: rest) [state units].
+    lin : Linear, optional
+        ``linearize(plant)``, if already at hand.
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    InputError
+        If a film gap falls below ``CONTACT_FRACTION`` of h0 (metal contact; Eq. (2) does not hold).
+    """
+    lin = linearize(plant) if lin is None else lin
+    st = stepper(lin, dt)
+    n_samples, _, runs = e.shape
+    nx = lin.A.shape[0]
+    x0 = plant.x0[:, None]
+    zero_e = np.zeros((2, runs))
+    a = lin.A
+
+    def remainder(xi: np.ndarray) -> np.ndarray:
+        # everything rhs does beyond the tangent model: the films' Eq. (2) curvature
+        return rhs_many(plant, x0 + xi, zero_e) - a @ xi
+
+    if outputs is None:
+        names = plant.states
+        c_out = np.eye(nx)
+        d_out = np.zeros((nx, 2))
+        r_out = np.zeros((nx, nx))
+    else:
+        names = tuple(outputs)
+        rows = [lin.output(o) for o in names]
+        c_out, d_out = lin.C[rows], lin.D[rows]
+        # accelerations come from the state derivative: add the nonlinear part of it
+        r_out = np.zeros((len(names), nx))
+        n = plant.n_dof
+        for j, o in enumerate(names):
+            if o in plant.sensors:
+                r_out[j, n : 2 * n] = plant.sensors[o]
+    p1b, p2b = st.P1 @ lin.B, st.P2 @ lin.B
+    film_rows = plant.film_rows
+    film_names = [f.name for f in plant.films]
+    ndof = plant.n_dof
+    xi = np.zeros((nx, runs)) if start is None else np.array(start, dtype=float)
+    n_now = remainder(xi)
+    n_prev = n_now  # first step: ETD1 (no history yet)
+    kept = np.empty((max(n_samples - keep_from, 0), len(names), runs))
+    min_gap, min_film = math.inf, film_names[0] if film_names else ""
+    for c0 in range(0, n_samples, CHUNK):
+        c1 = min(c0 + CHUNK, n_samples)
+        xs = np.empty((c1 - c0, nx, runs))
+        ns = np.empty((c1 - c0, nx, runs))
+        # input terms of the exact first-order-hold solution, for the whole block at once
+        e_next = e[c0 + 1 : c1 + 1]
+        e_here = e[c0 : c0 + e_next.shape[0]]
+        drive = np.einsum("ij,kjr->kir", p1b, e_here) + np.einsum("ij,kjr->kir", p2b, e_next - e_here)
+        for j in range(c1 - c0):
+            xs[j], ns[j] = xi, n_now
+            if j == drive.shape[0]:
+                break  # the last sample of the run
+            xi = st.E @ xi + drive[j] + st.P1 @ n_now + st.P2 @ (n_now - n_prev)
+            n_prev, n_now = n_now, remainder(xi)
+        if film_rows.size:
+            gaps = plant.h0 - np.abs(np.einsum("fd,kdr->kfr", film_rows, x0[:ndof] + xs[:, :ndof]))
+            low = np.unravel_index(np.argmin(np.nan_to_num(gaps, nan=-np.inf)), gaps.shape)
+            if gaps[low] < min_gap or not np.isfinite(gaps[low]):
+                min_gap, min_film = float(gaps[low]), film_names[low[1]]
+            if not min_gap >= CONTACT_FRACTION * plant.h0:
+                raise InputError(
+                    f"film contact: the gap of film pair {min_film} fell to {max(min_gap, 0.0) * 1e6:.3g} um "
+                    f"(below {CONTACT_FRACTION:.0%} of h0 = {plant.h0 * 1e6:.3g} um) at t = {(c0 + low[0]) * dt:.3g} s, "
+                    "where Eq. (2) without contact no longer holds; expected a lower drive level."
+                )
+        lo = max(c0, keep_from)
+        if lo < c1:
+            s = slice(lo - c0, c1 - c0)
+            vals = (
+                np.einsum("oi,kir->kor", c_out, xs[s])
+                + np.einsum("oi,kir->kor", d_out, e[lo:c1])
+                + np.einsum("oi,kir->kor", r_out, ns[s])
+            )
+            if outputs is None:
+                vals = vals + x0[None]
+            kept[lo - keep_from : c1 - keep_from] = vals
+    return Simulation(names, kept, min_gap, min_film)
+
+
+def periodic_start(lin: Linear, st: Stepper, e: np.ndarray) -> np.ndarray:
+    """Initial state of the periodic steady state of the *linear* recursion under periodic drive samples.
+
+    The drive ``e`` (n_samples, 2, n_runs) is taken as one period. The recursion ``x_{k+1} = E x_k +
+    G0 u_k + G1 u_{k+1}`` (``G0 = (P1 - P2) B``, ``G1 = P2 B``) is solved per DFT bin,
+    ``X_m = (z_m I - E)^-1 (G0 + z_m G1) U_m`` with ``z_m = exp(2 pi j m / n)``, and ``x_0 = mean_m X_m``.
+    Only bins where the drive has content are solved [state units].
+    """
+    n = e.shape[0]
+    u = np.fft.rfft(e, axis=0)  # (n_bins, 2, runs)
+    live = np.flatnonzero(np.any(np.abs(u) > 0, axis=(1, 2)))
+    live = live[live > 0]
+    nx = lin.A.shape[0]
+    z = np.exp(2j * np.pi * live / n)
+    g0 = (st.P1 - st.P2) @ lin.B
+    g1 = st.P2 @ lin.B
+    lhs = z[:, None, None] * np.eye(nx) - st.E
+    rhs_ = (g0[None] + z[:, None, None] * g1[None]) @ u[live]
+    x = np.linalg.solve(lhs, rhs_)
+    # a real periodic signal: bins m and n - m are conjugate; DC and Nyquist carry no drive here
+    weight = np.where((live == 0) | (2 * live == n), 1.0, 2.0)
+    return np.real(np.tensordot(weight, x, axes=(0, 0))) / n
+
+
+def random_drive(
+    rng: np.random.Generator, runs: int, n_samples: int, dt: float, band: tuple[float, float], rms: float
+) -> np.ndarray:
+    """Band-limited Gaussian random signals with a flat spectrum in ``band`` and an exact RMS.
+
+    White standard-normal samples from ``rng``, Fourier transformed over the whole record, every
+    line outside ``band`` set to zero, transformed back and scaled to ``rms`` (a random controller
+    holds the drive RMS). The signal is periodic over its ``n_samples``.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The random generator (consumed: ``runs * n_samples`` normal draws).
+    runs, n_samples : int
+        Number of signals and samples per signal [1].
+    dt : float
+        Sample interval [s].
+    band : tuple of float
+        Lowest and highest frequency kept [Hz].
+    rms : float
+        RMS of every signal [V].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (runs, n_samples) [V].
+    """
+    spec = np.fft.rfft(rng.standard_normal((runs, n_samples)), axis=1)
+    f = np.fft.rfftfreq(n_samples, dt)
+    spec[:, (f < band[0]) | (f > band[1])] = 0.0
+    signal = np.fft.irfft(spec, n=n_samples, axis=1)
+    return signal * (rms / np.sqrt(np.mean(signal**2, axis=1, keepdims=True)))
+
+
+# --- the random test -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RandomTest:
+    """Result of :func:`random_test`.
+
+    Attributes
+    ----------
+    measurement : Measurement
+        H1 and coherence per channel on the Welch lines inside the band, with ``averages``.
+    level : float
+        Drive RMS as a multiple of ``drive.level`` [1].
+    drive_rms : float
+        Drive RMS of every record [V].
+    band_hz : tuple of float
+        Drive band (fmin, fmax) [Hz].
+    sample_rate : float
+        Sample rate of integration and acquisition [Hz].
+    resolution : float
+        Frequency resolution (1 / segment length) [Hz].
+    averages : int
+        Welch segments averaged per input [1].
+    records : int
+        Independent records simulated per input [1].
+    duration : float
+        Acquisition time per input a DAQ needs for these averages (one record, 50 % overlap) [s].
+    settle : float
+        Start-up time discarded per record [s].
+    simulated : float
+        Time integrated per record, settling included [s].
+    sensor_noise : float
+        In-band sensor noise RMS relative to each channel's signal RMS [1].
+    seed : int
+        Seed of ``numpy.random.default_rng`` [1].
+    min_gap : float
+        Smallest film gap met in the test [m].
+    min_gap_film : str
+        The film pair where it occurred.
+    h0 : float
+        Initial film thickness of the plant [m].
+    """
+
+    measurement: Measurement
+    level: float
+    drive_rms: float
+    band_hz: tuple[float, float]
+    sample_rate: float
+    resolution: float
+    averages: int
+    records: int
+    duration: float
+    settle: float
+    simulated: float
+    sensor_noise: float
+    seed: int
+    min_gap: float
+    min_gap_film: str
+    h0: float
+
+    def to_dict(self) -> dict:
+        """Plain-JSON summary (no arrays)."""
+        return {
+            "level": self.level,
+            "drive_rms_V": self.drive_rms,
+            "band_hz": list(self.band_hz),
+            "sample_rate_hz": self.sample_rate,
+            "resolution_hz": self.resolution,
+            "averages": self.averages,
+            "records": self.records,
+            "duration_s": self.duration,
+            "settle_s": self.settle,
+            "simulated_s": self.simulated,
+            "sensor_noise": self.sensor_noise,
+            "seed": self.seed,
+            "min_gap_m": self.min_gap,
+            "min_gap_film": self.min_gap_film,
+            "min_gap_over_h0": self.min_gap / self.h0,
+            "channels": list(self.measurement.names),
+            "points": int(self.measurement.omega.size),
+            "min_coherence": float(self.measurement.coherence.min()),
+        }
+
+
+def _positive(name: str, value: float, expected: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and value > 0):
+        raise InputError(f"{name} {value!r}: expected {expected}.")
+    return float(value)
+
+
+def _count(name: str, value: int, expected: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise InputError(f"{name} {value!r}: expected {expected}.")
+    return int(value)
+
+
+def random_test(
+    case: Case,
+    channels: Sequence[tuple[str, str]] | Sequence[str] | str = DEFAULT_CHANNELS,
+    level: float = 1.0,
+    averages: int = AVERAGES,
+    resolution: float | None = None,
+    duration: float | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    sensor_noise: float = 0.0,
+    seed: int = 0,
+    records: int | None = None,
+) -> RandomTest:
+    """Run a virtual random-vibration test on the nonlinear model and estimate H1 and coherence.
+
+    Parameters
+    ----------
+    case : Case
+        The table (effects included).
+    channels : sequence of (output, input) or "output/input" strings
+        Channels to estimate; each input among them is driven in turn (default: both sensors under e_h).
+    level : float
+        Drive RMS as a multiple of the case's ``drive.level`` [1].
+    averages : int
+        Welch segments averaged per input [1].
+    resolution : float, optional
+        Frequency resolution = 1 / segment length (default :data:`RESOLUTION_HZ`, or from ``duration``) [Hz].
+    duration : float, optional
+        Acquisition time per input of a DAQ recording one record with 50 % overlap; sets the
+        resolution ``(1 + (averages - 1)/2) / duration``. Give ``resolution`` or ``duration``, not both [s].
+    fmin, fmax : float, optional
+        Drive band and returned frequency range (default: the case's ``analysis.fmin/fmax``) [Hz].
+    sensor_noise : float
+        In-band RMS of the white sensor noise relative to each channel's signal RMS [1].
+    seed : int
+        Seed of ``numpy.random.default_rng``; the same arguments give identical data [1].
+    records : int, optional
+        Independent records per input simulated side by side (default ``ceil(averages / 4)``) [1].
+
+    Returns
+    -------
+    RandomTest
+
+    Raises
+    ------
+    InputError
+        For a bad argument (named, with the expected form), or when the drive brings a film to contact.
+    """
+    level = _positive("level (--level)", level, "a positive multiple of drive.level (RMS), e.g. 1")
+    averages = _count("averages (--averages)", averages, "a positive integer number of averages, e.g. 60")
+    if resolution is not None and duration is not None:
+        raise InputError("resolution (--resolution) and duration (--duration) both given; expected one of them.")
+    if duration is not None:
+        duration = _positive("duration (--duration)", duration, "a positive acquisition time per input in seconds")
+        resolution = (1 + (averages - 1) * (1 - OVERLAP)) / duration
+    resolution = _positive(
+        "resolution (--resolution)", RESOLUTION_HZ if resolution is None else resolution, "a positive resolution in Hz"
+    )
+    if isinstance(sensor_noise, bool) or not (
+        isinstance(sensor_noise, int | float) and math.isfinite(sensor_noise) and sensor_noise >= 0
+    ):
+        raise InputError(
+            f"sensor noise (--sensor-noise) {sensor_noise!r}: expected a non-negative RMS relative to the signal, e.g. 0.01."
+        )
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"seed (--seed) {seed!r}: expected a non-negative integer.")
+    fmin = (
+        float(case["analysis.fmin"]) if fmin is None else _positive("fmin (--fmin)", fmin, "a positive frequency in Hz")
+    )
+    fmax = float(case["analysis.fmax"]) if fmax is None else _positive("fmax (--fmax)", fmax, "a frequency in Hz")
+    if not fmax > fmin:
+        raise InputError(f"fmax (--fmax) {fmax:g} Hz: expected a frequency above fmin ({fmin:g} Hz).")
+    if fmax - fmin < 2 * resolution:
+        raise InputError(
+            f"resolution (--resolution) {resolution:g} Hz: the band {fmin:g}-{fmax:g} Hz holds fewer than 2 lines; "
+            "expected a finer resolution or a wider band."
+        )
+    chans = parse_channels(channels, where="channels (--channels)")
+    records = (
+        math.ceil(averages / SEGMENTS_PER_RECORD)
+        if records is None
+        else _count("records", records, "a positive integer number of records")
+    )
+    records = min(records, averages)
+    plant = assemble(case)
+    lin = linearize(plant)
+    for out, _ in chans:
+        if out not in lin.outputs:
+            raise InputError(f"channels (--channels): the model has no output {out}.")
+    lam = np.linalg.eigvals(lin.A)
+    sigma = float(np.min(-lam.real))
+    if not sigma > 0:
+        raise InputError(
+            f"{case.name}: the linear model has a pole with real part {-sigma:.3g} 1/s (not decaying); "
+            "a random test has no steady state."
+        )
+    f_lo, f_hi = max(fmin - EDGE_LINES * resolution, resolution), fmax + EDGE_LINES * resolution
+    fs_min = max(BAND_OVERSAMPLING * f_hi, POLE_OVERSAMPLING * float(np.max(np.abs(lam))) / (2 * np.pi))
+    nperseg = 2 * math.ceil(fs_min / resolution / 2)
+    fs = nperseg * resolution
+    dt = 1.0 / fs
+    settle_n = math.ceil(math.log(1 / SETTLE_TOL) / sigma * fs)
+    # segments per record: as even as possible, the first records one more
+    base, extra = divmod(averages, records)
+    per_record = [base + 1] * extra + [base] * (records - extra)
+    hop = nperseg // 2
+    record_n = nperseg + (max(per_record) - 1) * hop
+    total_n = settle_n + record_n
+    inputs = tuple(dict.fromkeys(i for _, i in chans))
+    outs = tuple(dict.fromkeys(o for o, _ in chans))
+    runs = len(inputs) * records
+    rng = np.random.default_rng(seed)
+    drive_rms = level * float(case["drive.level"])
+    signal = random_drive(rng, runs, total_n, dt, (f_lo, f_hi), drive_rms)
+    e = np.zeros((total_n, 2, runs))
+    for k, inp in enumerate(inputs):
+        cols = slice(k * records, (k + 1) * records)
+        e[:, lin.input(inp), cols] = signal[cols].T
+    st = stepper(lin, dt)
+    start = periodic_start(lin, st, e)
+    try:
+        sim = simulate(plant, e, dt, outs, keep_from=settle_n, start=start, lin=lin)
+    except InputError as exc:
+        raise InputError(f"level (--level) {level:g} (drive {drive_rms:.4g} V RMS): {exc}") from None
+    y = sim.values  # (record_n, n_out, runs)
+    u_rec = e[settle_n:]
+    # white sensor noise with the asked in-band RMS: total RMS scaled by sqrt((fs/2) / band)
+    if sensor_noise > 0:
+        spread = math.sqrt((fs / 2) / (f_hi - f_lo))
+        for k in range(len(inputs)):
+            cols = slice(k * records, (k + 1) * records)
+            rms = np.sqrt(np.mean(y[:, :, cols] ** 2, axis=(0, 2)))
+            y[:, :, cols] += (sensor_noise * spread * rms)[None, :, None] * rng.standard_normal(y[:, :, cols].shape)
+    freqs = np.fft.rfftfreq(nperseg, dt)
+    keep = (freqs >= fmin * (1 - 1e-12)) & (freqs <= fmax * (1 + 1e-12))
+    h1 = np.empty((int(keep.sum()), len(chans)), dtype=complex)
+    coh = np.empty(h1.shape)
+    for j, (out, inp) in enumerate(chans):
+        k = inputs.index(inp)
+        g_uu, g_uy, g_yy = _welch_pooled(
+            u_rec[:, lin.input(inp), k * records : (k + 1) * records],
+            y[:, outs.index(out), k * records : (k + 1) * records],
+            per_record,
+            nperseg,
+            fs,
+        )
+        # the voltage the amplifier gets is the held drive, whose spectrum is the samples' times the
+        # hold's sinc^2(f dt): recorded through the DAQ's anti-alias filter, that is what the drive
+        # channel reads (coherence is unchanged by it)
+        hold = np.sinc(freqs * dt) ** 2
+        h1[:, j] = (g_uy / (hold * g_uu))[keep]
+        coh[:, j] = np.clip((np.abs(g_uy) ** 2 / (g_uu * g_yy))[keep], 0.0, 1.0)
+    source = (
+        f"virtual random test: {case.name}, level {level:g} ({drive_rms:.4g} V RMS) {fmin:g}-{fmax:g} Hz, "
+        f"{averages} avg, df {resolution:g} Hz, noise {sensor_noise:g}, seed {seed}"
+    )
+    m = Measurement(
+        2 * np.pi * freqs[keep], chans, h1, True, coh, source, tuple(unit_for(o) for o, _ in chans), averages
+    )
+    return RandomTest(
+        m,
+        level,
+        drive_rms,
+        (fmin, fmax),
+        fs,
+        resolution,
+        averages,
+        records,
+        (1 + (averages - 1) * (1 - OVERLAP)) / resolution,
+        settle_n * dt,
+        total_n * dt,
+        float(sensor_noise),
+        int(seed),
+        sim.min_gap,
+        sim.min_gap_film,
+        plant.h0,
+    )
+
+
+def _welch_pooled(
+    u: np.ndarray, y: np.ndarray, per_record: Sequence[int], nperseg: int, fs: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Auto and cross spectra averaged over every segment of every record (records as columns).
+
+    Record ``r`` contributes its first ``per_record[r]`` Welch segments; :func:`scipy.signal.csd`
+    averages within a record, the records are pooled weighted by their segment counts, so the
+    result is the mean over all segments.
+    """
+    from scipy.signal import csd, welch
+
+    opts = {"fs": fs, "window": "hann", "nperseg": nperseg, "noverlap": nperseg // 2, "detrend": False, "axis": -1}
+    total = sum(per_record)
+    acc = [0.0, 0.0, 0.0]
+    for s in sorted(set(per_record)):
+        cols = [r for r, n in enumerate(per_record) if n == s]
+        length = nperseg + (s - 1) * (nperseg // 2)
+        uu, yy = u[:length, cols].T, y[:length, cols].T
+        parts = (welch(uu, **opts)[1], csd(uu, yy, **opts)[1], welch(yy, **opts)[1])
+        for q, p in enumerate(parts):
+            acc[q] = acc[q] + s * p.sum(axis=0)
+    return acc[0] / total, acc[1] / total, acc[2] / total
