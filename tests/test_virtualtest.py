@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from xtalk import diagnose, measurement, virtualtest
+from xtalk import diagnose, integrator, measurement, virtualtest
 from xtalk.cli import main
 from xtalk.errors import InputError
 from xtalk.frequency import frf
@@ -31,6 +31,9 @@ SEED = 3
 TRAJECTORY_TOL = 2e-3
 #: Halving the step must shrink that error by at least this (second order: 4) [1].
 ORDER_RATIO = 3.0
+#: Linear periodic start: state after one drive period vs the start, relative to each state's
+#: excursion, at a drive level of 1e-4 V RMS (films move ~1e-6 of h0; measured 6e-9) [1].
+PERIODIC_TOL = 1e-7
 #: Linear limit, lines with coherence > 0.99: median relative magnitude error (measured 0.16 %
 #: and 0.39 %) and median phase error [rad] (the H1 random error, ~0.3 % here, sets the scale).
 MEDIAN_TOL = 5e-3
@@ -78,7 +81,7 @@ def test_integrator_matches_solve_ivp_on_a_random_segment(paper_cases):
     plant = assemble(paper_cases["basic"])
     fs = virtualtest.BAND_OVERSAMPLING * 122.0
     t, u, e = _segment(plant, 1, fs, 0.05)
-    ours = virtualtest.simulate(plant, e, 1 / fs).values[:, :, 0]
+    ours = integrator.simulate(plant, e, 1 / fs).values[:, :, 0]
     # reference: DOP853 at rtol 1e-9, one call per sample interval (the held input is linear there)
     ref = [plant.x0]
     for k in range(t.size - 1):
@@ -99,9 +102,26 @@ def test_integrator_matches_solve_ivp_on_a_random_segment(paper_cases):
     assert err.max() < TRAJECTORY_TOL, err
     # the error is the scheme's own (it converges at second order), not an input or start mismatch
     _, _, e2 = _segment(plant, 2, fs, 0.05)
-    finer = virtualtest.simulate(plant, e2, 1 / (2 * fs)).values[::2, :, 0]
+    finer = integrator.simulate(plant, e2, 1 / (2 * fs)).values[::2, :, 0]
     err2 = np.abs(finer - ref).max(axis=0)[moving] / scale[moving]
     assert err.max() / err2.max() > ORDER_RATIO, (err.max(), err2.max())
+
+
+def test_periodic_start_is_the_linear_steady_state(paper_cases):
+    # one period of a periodic drive from the computed start ends where it began
+    plant = assemble(paper_cases["basic"])
+    lin = linearize(plant)
+    fs, n = 4000.0, 2000
+    e = np.zeros((n + 1, 2, 2))
+    u = virtualtest.random_drive(np.random.default_rng(2), 2, n, 1 / fs, (5.0, 100.0), 1e-4)
+    e[:n, 0, 0], e[:n, 1, 1] = u[0], u[1]
+    e[n] = e[0]  # the sample after the last is the first of the next period
+    start = integrator.periodic_start(lin, integrator.stepper(lin, 1 / fs), e[:n])
+    sim = integrator.simulate(plant, e, 1 / fs, start=start, lin=lin)
+    end = sim.values[-1] - plant.x0[:, None]
+    scale = np.abs(sim.values - plant.x0[None, :, None]).max(axis=0)
+    live = scale > 1e-6 * scale.max(axis=1, keepdims=True)  # not a state held at zero by symmetry
+    assert np.max(np.abs(end - start)[live] / scale[live]) < PERIODIC_TOL
 
 
 def test_linear_limit_h1_matches_the_linear_frf(low, paper_cases):

@@ -22,7 +22,7 @@ SEGMENT = 0.25
 
 
 def main() -> None:
-    from xtalk import case, model, virtualtest
+    from xtalk import case, integrator, model, virtualtest
 
     c = case.load("basic")
     plant = model.assemble(c)
@@ -39,10 +39,10 @@ def main() -> None:
     e30[:, 0, :] = u.T
 
     t0 = time.perf_counter()
-    ours = virtualtest.simulate(plant, e1, dt, lin=lin).values[:, :, 0]
+    ours = integrator.simulate(plant, e1, dt, lin=lin).values[:, :, 0]
     t_ours = time.perf_counter() - t0
     t0 = time.perf_counter()
-    virtualtest.simulate(plant, e30, dt, lin=lin)
+    integrator.simulate(plant, e30, dt, lin=lin)
     t_ours30 = time.perf_counter() - t0
 
     def f(tt: float, x: np.ndarray) -> np.ndarray:

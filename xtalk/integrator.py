@@ -1,0 +1,259 @@
+"""Fixed-step exponential integration of the nonlinear model under sampled drive signals.
+
+An exponential integrator on a fixed sample grid, with the model's linear part ``A`` (about the
+equilibrium) integrated exactly and the nonlinear remainder ``N(x) = rhs(x) - A x`` (the film
+forces of Eq. (2) beyond their tangent, from :func:`xtalk.model.rhs_many`) by second-order
+exponential Adams-Bashforth (ETD2, Cox & Matthews, J. Comput. Phys. 176, 2002, Eq. (6)):
+
+    x_{k+1} = E x_k + P1 B u_k + P2 B (u_{k+1} - u_k) + P1 N_k + P2 (N_k - N_{k-1}),
+
+``E = exp(A dt)``, ``P1 = dt phi1(A dt)``, ``P2 = dt phi2(A dt)`` (from one matrix exponential of
+an augmented matrix, Saad 1992, after balancing the states, which span metres, m/s and amperes).
+The drive is a first-order hold between samples (linear in time), for which the linear part is
+exact: in the linear limit the samples are the exact response of the held drive. One ``rhs``
+evaluation per step, for many runs at once (columns).
+
+Why not ``solve_ivp``: a 60-average test is ~1e6 samples per input; an adaptive step on each
+costs minutes (``tests/benchmarks/bench_virtualtest.py`` measures it). Why exponential and not
+RK4: the linear part then has no stability limit and no error at all, so the step is set by what
+the data need, not by the fastest pole. The explicit treatment of ``N`` wants ``|lambda| dt``
+small for the modes the films stiffen (the film modes are the fastest poles):
+:data:`POLE_OVERSAMPLING` samples per period of the fastest pole, ``|lambda| dt <= 0.63``.
+
+**Start.** :func:`periodic_start` gives the initial state of the linear recursion's periodic
+steady state under a periodic drive (a DFT solution), so a record's linear response is
+stationary from its first sample.
+
+**Contact.** A film gap below ``CONTACT_FRACTION`` (10 % of h0, as in :mod:`xtalk.timedomain`)
+stops the run with an :class:`~xtalk.errors.InputError`: Eq. (2) without contact does not hold
+there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm, matrix_balance
+
+from .errors import InputError
+from .model import Linear, Plant, linearize, rhs_many
+from .timedomain import CONTACT_FRACTION
+
+#: Sample rate over the fastest pole's frequency |lambda|/(2 pi): |lambda| dt <= 2 pi / 10 [1].
+POLE_OVERSAMPLING = 10.0
+#: Samples integrated between checks of the film gaps (and per block of stored states) [1].
+CHUNK = 1024
+
+
+@dataclass(frozen=True)
+class Stepper:
+    """Exponential-integrator matrices of a linear model for one time step.
+
+    Attributes
+    ----------
+    dt : float
+        Time step [s].
+    E : numpy.ndarray
+        ``exp(A dt)`` [1].
+    P1, P2 : numpy.ndarray
+        ``dt phi1(A dt)`` and ``dt phi2(A dt)`` [s].
+    """
+
+    dt: float
+    E: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+
+
+def stepper(lin: Linear, dt: float) -> Stepper:
+    """``exp(A dt)``, ``dt phi1(A dt)``, ``dt phi2(A dt)`` from one exponential of an augmented matrix.
+
+    ``expm([[A dt, I, 0], [0, 0, I], [0, 0, 0]])`` has ``[exp(A dt), phi1(A dt), phi2(A dt)]`` as its
+    first block row (Saad, SIAM J. Numer. Anal. 29, 1992); ``A`` is balanced first.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    dt : float
+        Time step [s].
+    """
+    a_bal, (scale, _) = matrix_balance(lin.A, permute=False, separate=True)
+    n = a_bal.shape[0]
+    m = np.zeros((3 * n, 3 * n))
+    m[:n, :n] = a_bal * dt
+    m[:n, n : 2 * n] = np.eye(n)
+    m[n : 2 * n, 2 * n :] = np.eye(n)
+    big = expm(m)
+
+    def back(block: np.ndarray) -> np.ndarray:
+        return scale[:, None] * block / scale[None, :]
+
+    return Stepper(dt, back(big[:n, :n]), dt * back(big[:n, n : 2 * n]), dt * back(big[:n, 2 * n :]))
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Samples of a simulated run.
+
+    Attributes
+    ----------
+    signals : tuple of str
+        Names of the stored signals: outputs of the linear model, or its state names.
+    values : numpy.ndarray
+        Shape (n_kept, n_signals, n_runs): outputs (deviations from the equilibrium, as the
+        linear model's outputs) or absolute states, from sample ``keep_from`` on [SI].
+    min_gap : float
+        Smallest film gap met over the whole run [m].
+    min_gap_film : str
+        The film pair where it occurred.
+    """
+
+    signals: tuple[str, ...]
+    values: np.ndarray
+    min_gap: float
+    min_gap_film: str
+
+
+def simulate(
+    plant: Plant,
+    e: np.ndarray,
+    dt: float,
+    outputs: Sequence[str] | None = None,
+    keep_from: int = 0,
+    start: np.ndarray | None = None,
+    lin: Linear | None = None,
+) -> Simulation:
+    """Integrate the nonlinear model under sampled drive signals (first-order hold between samples).
+
+    ETD2 exponential integrator of the module docstring; many runs at once (columns).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    e : numpy.ndarray
+        Drive samples, shape (n_samples, 2, n_runs), inputs ``(e_h, e_v)`` at times ``k dt`` [V].
+    dt : float
+        Sample interval [s].
+    outputs : sequence of str, optional
+        Outputs of the linear model to store (default: the full states).
+    keep_from : int
+        First sample stored [1].
+    start : numpy.ndarray, optional
+        Initial deviation from :attr:`Plant.x0`, shape (n_states, n_runs) (default: rest) [state units].
+    lin : Linear, optional
+        ``linearize(plant)``, if already at hand.
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    InputError
+        If a film gap falls below ``CONTACT_FRACTION`` of h0 (metal contact; Eq. (2) does not hold).
+    """
+    lin = linearize(plant) if lin is None else lin
+    st = stepper(lin, dt)
+    n_samples, _, runs = e.shape
+    nx = lin.A.shape[0]
+    x0 = plant.x0[:, None]
+    zero_e = np.zeros((2, runs))
+    a = lin.A
+
+    def remainder(xi: np.ndarray) -> np.ndarray:
+        # everything rhs does beyond the tangent model: the films' Eq. (2) curvature
+        return rhs_many(plant, x0 + xi, zero_e) - a @ xi
+
+    if outputs is None:
+        names = plant.states
+        c_out = np.eye(nx)
+        d_out = np.zeros((nx, 2))
+        r_out = np.zeros((nx, nx))
+    else:
+        names = tuple(outputs)
+        rows = [lin.output(o) for o in names]
+        c_out, d_out = lin.C[rows], lin.D[rows]
+        # accelerations come from the state derivative: add the nonlinear part of it
+        r_out = np.zeros((len(names), nx))
+        n = plant.n_dof
+        for j, o in enumerate(names):
+            if o in plant.sensors:
+                r_out[j, n : 2 * n] = plant.sensors[o]
+    p1b, p2b = st.P1 @ lin.B, st.P2 @ lin.B
+    film_rows = plant.film_rows
+    film_names = [f.name for f in plant.films]
+    ndof = plant.n_dof
+    xi = np.zeros((nx, runs)) if start is None else np.array(start, dtype=float)
+    n_now = remainder(xi)
+    n_prev, k_step = n_now, 0
+    kept = np.empty((max(n_samples - keep_from, 0), len(names), runs))
+    min_gap, min_film = math.inf, film_names[0] if film_names else ""
+    e_mat, p1, p12, p2 = st.E, st.P1, st.P1 + st.P2, st.P2
+    for c0 in range(0, n_samples, CHUNK):
+        c1 = min(c0 + CHUNK, n_samples)
+        xs = np.empty((c1 - c0, nx, runs))
+        ns = np.empty((c1 - c0, nx, runs))
+        # input terms of the exact first-order-hold solution, for the whole block at once
+        e_next = e[c0 + 1 : c1 + 1]
+        e_here = e[c0 : c0 + e_next.shape[0]]
+        drive = np.einsum("ij,kjr->kir", p1b, e_here) + np.einsum("ij,kjr->kir", p2b, e_next - e_here)
+        for j in range(c1 - c0):
+            xs[j], ns[j] = xi, n_now
+            if j == drive.shape[0]:
+                break  # the last sample of the run
+            # ETD2: P1 N_k + P2 (N_k - N_{k-1}); the first step (no history) is ETD1
+            xi = e_mat @ xi + drive[j] + (p12 @ n_now - p2 @ n_prev if k_step else p1 @ n_now)
+            n_prev, n_now = n_now, remainder(xi)
+            k_step += 1
+        if film_rows.size:
+            gaps = plant.h0 - np.abs(np.einsum("fd,kdr->kfr", film_rows, x0[:ndof] + xs[:, :ndof]))
+            low = np.unravel_index(np.argmin(np.nan_to_num(gaps, nan=-np.inf)), gaps.shape)
+            if gaps[low] < min_gap or not np.isfinite(gaps[low]):
+                min_gap, min_film = float(gaps[low]), film_names[low[1]]
+            if not min_gap >= CONTACT_FRACTION * plant.h0:
+                raise InputError(
+                    f"film contact: the gap of film pair {min_film} fell to {max(min_gap, 0.0) * 1e6:.3g} um "
+                    f"(below {CONTACT_FRACTION:.0%} of h0 = {plant.h0 * 1e6:.3g} um) at t = {(c0 + low[0]) * dt:.3g} s, "
+                    "where Eq. (2) without contact no longer holds; expected a lower drive level."
+                )
+        lo = max(c0, keep_from)
+        if lo < c1:
+            s = slice(lo - c0, c1 - c0)
+            vals = (
+                np.einsum("oi,kir->kor", c_out, xs[s])
+                + np.einsum("oi,kir->kor", d_out, e[lo:c1])
+                + np.einsum("oi,kir->kor", r_out, ns[s])
+            )
+            if outputs is None:
+                vals = vals + x0[None]
+            kept[lo - keep_from : c1 - keep_from] = vals
+    return Simulation(names, kept, min_gap, min_film)
+
+
+def periodic_start(lin: Linear, st: Stepper, e: np.ndarray) -> np.ndarray:
+    """Initial state of the periodic steady state of the *linear* recursion under periodic drive samples.
+
+    The drive ``e`` (n_samples, 2, n_runs) is taken as one period. The recursion ``x_{k+1} = E x_k +
+    G0 u_k + G1 u_{k+1}`` (``G0 = (P1 - P2) B``, ``G1 = P2 B``) is solved per DFT bin,
+    ``X_m = (z_m I - E)^-1 (G0 + z_m G1) U_m`` with ``z_m = exp(2 pi j m / n)``, and ``x_0 = mean_m X_m``.
+    Only bins where the drive has content are solved [state units].
+    """
+    n = e.shape[0]
+    u = np.fft.rfft(e, axis=0)  # (n_bins, 2, runs)
+    live = np.flatnonzero(np.any(np.abs(u) > 0, axis=(1, 2)))
+    live = live[live > 0]
+    nx = lin.A.shape[0]
+    z = np.exp(2j * np.pi * live / n)
+    g0 = (st.P1 - st.P2) @ lin.B
+    g1 = st.P2 @ lin.B
+    lhs = z[:, None, None] * np.eye(nx) - st.E
+    rhs_ = (g0[None] + z[:, None, None] * g1[None]) @ u[live]
+    x = np.linalg.solve(lhs, rhs_)
+    # a real periodic signal: bins m and n - m are conjugate; DC and Nyquist carry no drive here
+    weight = np.where((live == 0) | (2 * live == n), 1.0, 2.0)
+    return np.real(np.tensordot(weight, x, axes=(0, 0))) / n
