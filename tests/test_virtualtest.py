@@ -47,6 +47,8 @@ PITCH_CHANGE_MIN = 0.10
 HORIZONTAL_CHANGE_MAX = 0.02
 #: ... and the vertical channel's mean coherence deficit (1 - g2) over the band grows by this factor [1].
 COHERENCE_LOSS_FACTOR = 2.0
+#: 2 averages at 2 Hz resolution (the CLI runs): median relative error of H1 (measured 2.8-3.8 %) [1].
+SMOKE_TOL = 0.1
 #: Diagnosis on virtual data: hidden value recovered within this (relative) [1].
 RECOVERY = 0.03
 
@@ -180,15 +182,13 @@ def test_hidden_effect_is_diagnosed_from_virtual_data(paper_cases):
     assert d.gap_after_db < 0.2 * d.gap_before_db
 
 
-def _cli(tmp_path, *extra):
+def _cli(*extra):
     return main(
         [
             "frf",
             "--estimate",
             "h1",
             "--averages",
-            "2",
-            "--resolution",
             "2",
             "--fmin",
             "20",
@@ -201,20 +201,27 @@ def _cli(tmp_path, *extra):
     )
 
 
-def test_cli_h1_writes_coherence_and_averages_reproducibly(tmp_path, capsys):
+def test_cli_h1_writes_coherence_and_averages_reproducibly(tmp_path, capsys, paper_cases):
     a, b, c = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "c.uff"
-    assert _cli(tmp_path, "--seed", "4", "--csv", str(a)) == 0
-    assert _cli(tmp_path, "--seed", "4", "--csv", str(b)) == 0
+    assert _cli("--resolution", "2", "--seed", "4", "--csv", str(a)) == 0
+    assert _cli("--resolution", "2", "--seed", "4", "--csv", str(b)) == 0
     assert a.read_bytes() == b.read_bytes()  # seeded: the same command writes the same file
     capsys.readouterr()
-    assert _cli(tmp_path, "--seed", "5", "--uff", str(c), "--json") == 0
+    # both inputs in turn, an electrical output, the resolution from --duration: (1 + 1/2) / 0.75 s = 2 Hz
+    chans = "a_h_center/e_h,a_v_edge/e_v,i_v/e_v"
+    assert _cli("--duration", "0.75", "--channels", chans, "--seed", "5", "--uff", str(c), "--json") == 0
     out = json.loads(capsys.readouterr().out)
     assert out["estimate"] == "h1" and out["virtual_test"]["averages"] == 2
+    assert out["virtual_test"]["resolution_hz"] == pytest.approx(2.0)
     ma, mc = measurement.load(a), measurement.load(c)
-    assert ma.averages == 2 and mc.averages == 2
+    assert ma.averages == 2 and mc.averages == 2 and mc.names == tuple(chans.split(","))
     assert ma.coherence is not None and mc.coherence is not None
     assert ma.freq_hz[0] == pytest.approx(20.0) and ma.freq_hz[-1] == pytest.approx(100.0)
-    assert not np.allclose(ma.response, mc.response)  # another seed, another drive
+    assert not np.allclose(ma.response[:, 0], mc.response[:, 0])  # another seed, another drive
+    lin = linearize(assemble(paper_cases["basic"]))
+    h = frf(lin, mc.omega)
+    for j, (o, i) in enumerate(mc.channels):  # each channel from its own input's records
+        assert np.median(np.abs(mc.response[:, j] / h[:, lin.output(o), lin.input(i)] - 1)) < SMOKE_TOL
 
 
 BAD_OPTIONS = {
