@@ -32,8 +32,9 @@ hold's ``sinc^2(f dt)`` (1 - 0.2 % at 200 Hz), and H1 divides by it.
 
 **Sensors.** The outputs are the linear model's signals (accelerations from the nonlinear state
 derivative). Sensor noise is white Gaussian over 0..fs/2 with an RMS in the drive band of
-``sensor_noise`` times the RMS of the channel's signal (so one number means the same SNR at
-every sample rate); the drive is recorded clean, as H1 assumes.
+``sensor_noise`` times the RMS of the output's signal under the input driven (so one number
+means the same SNR at every sample rate; a weak cross-talk line far from its resonance gets a
+poor SNR, as on a real table); the drive is recorded clean, as H1 assumes.
 
 **Estimation** (exactly Welch's method as a DAQ applies it, :func:`scipy.signal.csd` and
 :func:`scipy.signal.welch`): segments of ``1/resolution`` seconds, Hann window, 50 % overlap, no
@@ -288,8 +289,8 @@ def random_test(
         raise InputError(f"fmax (--fmax) {fmax:g} Hz: expected a frequency above fmin ({fmin:g} Hz).")
     if fmax - fmin < 2 * resolution:
         raise InputError(
-            f"resolution (--resolution) {resolution:g} Hz: the band {fmin:g}-{fmax:g} Hz holds fewer than 2 lines; "
-            "expected a finer resolution or a wider band."
+            f"resolution (--resolution) {resolution:g} Hz: the band {fmin:g}-{fmax:g} Hz is narrower than two "
+            "resolution steps; expected a finer resolution or a wider band."
         )
     chans = parse_channels(channels, where="channels (--channels)")
     records = (
