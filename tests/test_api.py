@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import pkgutil
 import subprocess
 import sys
 
@@ -45,6 +46,8 @@ def test_entry_points_are_the_documented_functions():
     assert xtalk.run_diagnosis.__module__ == "xtalk.diagnose"
     for name in xtalk._ENTRY_POINTS:
         assert f"``xtalk.{name}(" in xtalk.__doc__
+    files = {m.name for m in pkgutil.iter_modules(xtalk.__path__) if not m.name.startswith("_") and m.name != "cases"}
+    assert set(xtalk._MODULES) == files  # a new module cannot be forgotten in the list and the docstring
     for name in xtalk._MODULES:  # every module is listed and reachable as an attribute
         assert f"``{name}``" in xtalk.__doc__
         assert getattr(xtalk, name).__name__ == f"xtalk.{name}"

@@ -35,10 +35,12 @@ Modules, in the one direction imports flow (``tests/test_imports.py``):
 
 - ``errors``: the one exception type for bad input, ``InputError``.
 - ``effects``: the library of candidate physical effects a case can switch on.
-- ``case``: load, inherit and validate case files; ``Case.with_values``.
+- ``case``: load, inherit and validate case files; the case search path; ``Case.with_values``.
 - ``bearing``: Eq. (2) film load, stiffness, squeeze damping.
 - ``model``: assembly, nonlinear right-hand side, linearisation.
 - ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
+- ``validate``: a case whose values make the model non-finite, with the keys responsible.
+- ``budget``: memory and time estimates that refuse what would not fit (``--force-large``).
 - ``frequency``: FRF, ``control.FrequencyResponseData``, peaks, cross-talk.
 - ``modes``: eigenmodes, damping, energy shares, mode table.
 - ``paper``: the paper's published tables.
@@ -46,6 +48,8 @@ Modules, in the one direction imports flow (``tests/test_imports.py``):
 - ``calibrate``: fit the free parameters to the paper's model rows.
 - ``summary``: the ``--json`` contracts of the analyses.
 - ``timedomain``: the nonlinear check (periodic steady states, Floquet stability).
+- ``integrator``: fixed-step exponential integrator of the nonlinear model (many records at once).
+- ``virtualtest``: a virtual random-vibration test: H1 and coherence by Welch averaging.
 - ``diagnose``: compare with a measurement, name and fit the missing effects.
 - ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
 - ``sweep``: batched parameter maps, design optimum, tolerance Monte Carlo.
@@ -73,6 +77,7 @@ _ENTRY_POINTS: dict[str, tuple[str, str]] = {
 
 _MODULES = (
     "bearing",
+    "budget",
     "calibrate",
     "case",
     "cli",
@@ -82,6 +87,7 @@ _MODULES = (
     "errors",
     "export",
     "frequency",
+    "integrator",
     "measurement",
     "model",
     "modes",
@@ -91,6 +97,8 @@ _MODULES = (
     "summary",
     "sweep",
     "timedomain",
+    "validate",
+    "virtualtest",
 )
 
 __all__ = ["__version__", *_ENTRY_POINTS]

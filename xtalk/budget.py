@@ -18,6 +18,18 @@ import os
 from .case import Case
 from .errors import InputError
 
+__all__ = [
+    "FORCE_OPTION",
+    "MEMORY_SHARE",
+    "TIME_LIMIT_S",
+    "available_memory",
+    "check_frequencies",
+    "check_grid",
+    "check_points",
+    "check_study",
+    "require",
+]
+
 #: The option that runs a refused size anyway (the same for every command).
 FORCE_OPTION = "--force-large"
 
@@ -142,7 +154,20 @@ def check_grid(case: Case, force: bool = False, evaluations: int = 1) -> None:
 
 
 def check_frequencies(option: str, n: float, force: bool = False, evaluations: int = 1) -> None:
-    """Refuse a frequency count (``--points``, a measurement's grid) too large for memory or time."""
+    """Refuse a frequency count (``--points``, a measurement's grid) too large for memory or time.
+
+    Parameters
+    ----------
+    option : str
+        What the count comes from, named in the message (e.g. ``--points 30000000``).
+    n : float
+        Number of frequencies [1].
+    force : bool
+        Go ahead anyway (``--force-large``).
+    evaluations : int
+        How many model evaluations use this grid (a diagnosis makes many) [1].
+
+    """
     what = f"{option} {n:g} frequencies" + (f" x {evaluations} model evaluations" if evaluations > 1 else "")
     require(what, n * FRF_BYTES_PER_FREQUENCY, evaluations * n * FRF_SECONDS_PER_FREQUENCY, force)
 
@@ -169,5 +194,16 @@ def check_study(what: str, n: float, columns: int, frequencies: float, force: bo
 
 
 def check_points(what: str, n: float, force: bool = False) -> None:
-    """Refuse a nonlinear check of ``n`` (frequency, level) points that would take too long."""
+    """Refuse a nonlinear check of ``n`` (frequency, level) points that would take too long.
+
+    Parameters
+    ----------
+    what : str
+        What the points come from, named in the message.
+    n : float
+        Number of (frequency, level) points [1].
+    force : bool
+        Go ahead anyway (``--force-large``).
+
+    """
     require(what, n * CHECK_BYTES_PER_POINT, n * CHECK_SECONDS_PER_POINT, force)

@@ -42,6 +42,8 @@ from .errors import InputError
 from .model import Linear, Plant, linearize, rhs_many
 from .timedomain import CONTACT_FRACTION
 
+__all__ = ["Simulation", "Stepper", "periodic_start", "simulate", "stepper"]
+
 #: Sample rate over the fastest pole's frequency |lambda|/(2 pi): |lambda| dt <= 2 pi / 10 [1].
 POLE_OVERSAMPLING = 10.0
 #: Samples integrated between checks of the film gaps (and per block of stored states) [1].
@@ -241,7 +243,22 @@ def periodic_start(lin: Linear, st: Stepper, e: np.ndarray) -> np.ndarray:
     The drive ``e`` (n_samples, 2, n_runs) is taken as one period. The recursion ``x_{k+1} = E x_k +
     G0 u_k + G1 u_{k+1}`` (``G0 = (P1 - P2) B``, ``G1 = P2 B``) is solved per DFT bin,
     ``X_m = (z_m I - E)^-1 (G0 + z_m G1) U_m`` with ``z_m = exp(2 pi j m / n)``, and ``x_0 = mean_m X_m``.
-    Only bins where the drive has content are solved [state units].
+    Only bins where the drive has content are solved.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    st : Stepper
+        The exponential stepper of ``lin`` (:func:`stepper`).
+    e : numpy.ndarray
+        One period of drive samples, shape (n_samples, 2, n_runs) [V].
+
+    Returns
+    -------
+    numpy.ndarray
+        Initial states, shape (n_states, n_runs) [state units].
+
     """
     n = e.shape[0]
     u = np.fft.rfft(e, axis=0)  # (n_bins, 2, runs)

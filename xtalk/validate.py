@@ -25,9 +25,18 @@ from .case import Case
 from .errors import InputError
 from .model import assemble, linearize
 
+__all__ = ["culprits", "model_is_finite", "require_finite_model"]
+
 
 def model_is_finite(case: Case) -> bool:
-    """True if the case's linear model has finite matrices and finite eigenvalues."""
+    """True if the case's linear model has finite matrices and finite eigenvalues.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+
+    """
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the overflow is reported as an InputError, not as warnings
         try:
@@ -50,7 +59,16 @@ def _decades(value: float | str, ref: float | str) -> float:
 
 
 def culprits(case: Case, reference: Case) -> list[str]:
-    """Keys whose reset to ``reference``'s value (most extreme first) makes the model finite."""
+    """Keys whose reset to ``reference``'s value (most extreme first) makes the model finite.
+
+    Parameters
+    ----------
+    case : Case
+        The case whose model is not finite.
+    reference : Case
+        A case of sane values (the shipped basic) to reset keys to.
+
+    """
     ranked = sorted(
         (k for k in case.values if k in reference.values and _decades(case.get(k), reference.get(k)) > 0),
         key=lambda k: -_decades(case.get(k), reference.get(k)),

@@ -68,6 +68,8 @@ from .integrator import POLE_OVERSAMPLING, periodic_start, simulate, stepper
 from .measurement import DEFAULT_CHANNELS, Measurement, parse_channels, unit_for
 from .model import assemble, linearize
 
+__all__ = ["AVERAGES", "OVERLAP", "RESOLUTION_HZ", "RandomTest", "random_drive", "random_test"]
+
 #: Sample rate over the band's top frequency: first-order-hold droop sinc^2(pi/40) = 1 - 0.2 % [1].
 BAND_OVERSAMPLING = 40.0
 #: The nonlinear start-up error decays to this fraction of itself before data are kept [1].
