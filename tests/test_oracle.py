@@ -102,7 +102,7 @@ def test_film_stiffness_closed_forms_agree(paper_cases):
     h = np.linspace(20e-6, 120e-6, 11)
     w = bearing.load(pad, h)
     pr = bearing.pressure_ratio(pad, h)
-    # DESIGN §3: k = 3 W (1 - p_r/p_s) / h, and a central difference of W
+    # docs/physics.md §Film law: k = 3 W (1 - p_r/p_s) / h, and a central difference of W
     np.testing.assert_allclose(bearing.stiffness(pad, h), 3 * w * (1 - pr) / h, rtol=1e-12)
     dh = 1e-10
     fd = -(bearing.load(pad, h + dh) - bearing.load(pad, h - dh)) / (2 * dh)

@@ -1,6 +1,6 @@
 """Diagnosis: from a disagreement between model and measurement to a named physical effect.
 
-The workflow (DESIGN §5):
+The workflow (docs/physics.md §Diagnosis):
 
 1. **Compare** the model with the measurement per channel: log-magnitude gap in dB (phase where
    measured), paired peaks (frequency shift, amplitude ratio), peaks the model lacks or has extra.

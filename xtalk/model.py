@@ -2,10 +2,11 @@
 
 The linearisation is about equal film gaps h0.
 
-Degrees of freedom (DESIGN §3): table translation ``x_t`` and ``z_t`` and pitch ``theta_t`` about
-its mass centre, horizontal armature ``x_h`` (guided), vertical armature with the base-bearing
-housing ``z_v``; plus the two coil currents. A point of the table at body coordinates (X, Z)
-moves by ``(x_t - Z theta_t, z_t + X theta_t)`` (small rotations; theta positive from x to z).
+Degrees of freedom (docs/physics.md §Coordinates and degrees of freedom): table translation
+``x_t`` and ``z_t`` and pitch ``theta_t`` about its mass centre, horizontal armature ``x_h``
+(guided), vertical armature with the base-bearing housing ``z_v``; plus the two coil currents.
+A point of the table at body coordinates (X, Z) moves by ``(x_t - Z theta_t, z_t + X theta_t)``
+(small rotations; theta positive from x to z).
 
 Every connection is written once as a row vector ``g`` that maps the generalised coordinates to
 the connection's closing displacement ``d = g q``. The nonlinear force of an oil-film pair is
@@ -94,7 +95,7 @@ class Plant:
     case : Case
         The case it was built from (after parameter effects).
     dofs : tuple of str
-        Names of the mechanical coordinates (the five of DESIGN §3 plus any an effect adds).
+        Names of the mechanical coordinates (the five of docs/physics.md §Coordinates and degrees of freedom, plus any an effect adds).
     mass : numpy.ndarray
         Mass matrix of the generalised coordinates [kg, kg*m^2].
     connections : tuple of Connection
