@@ -968,7 +968,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _common(p, out=False)
     dest = p.add_mutually_exclusive_group(required=True)
-    dest.add_argument("--csv", type=Path, help="write CSV (layout in the README, 'Measured data')")
+    dest.add_argument("--csv", type=Path, help="write CSV (layout in docs/measurements.md, 'CSV layout')")
     dest.add_argument("--uff", type=Path, help="write UFF data-sets 58 (.uff or .unv)")
     p.add_argument("--noise", type=float, default=0.0, help="relative RMS of multiplicative complex noise (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise generator (default 0)")
