@@ -1,9 +1,10 @@
 """Every fenced code block of README.md and docs/*.md runs as written.
 
 ``bash`` blocks run with ``bash -e`` in a fresh temporary directory (their working directory) in
-which ``.venv`` links to the running interpreter's environment and ``cases`` to the checkout's
-case folder, so ``.venv/bin/xtalk ...`` means the xtalk under test. ``python`` blocks run in a
-subprocess of this interpreter in such a directory. ``text`` blocks are layouts, not programs.
+which ``.venv`` links to the running interpreter's environment, so ``.venv/bin/xtalk ...`` means
+the xtalk under test; nothing else of the checkout is there, so a block cannot lean on it.
+``python`` blocks run in a subprocess of this interpreter in such a directory. ``text`` blocks are
+layouts, not programs.
 A block that cannot run in a test (the quick start creates a venv; ``.ci/run`` runs that) carries
 the marker comment ``<!-- not run by tests: <reason> -->`` on the line right before its fence.
 A block must create what it reads and write only under ``reports/`` or a name it states.
@@ -87,7 +88,6 @@ def test_skipped_blocks_are_few_and_say_why():
 
 def _workdir(tmp_path: Path) -> Path:
     (tmp_path / ".venv").symlink_to(sys.prefix, target_is_directory=True)
-    (tmp_path / "cases").symlink_to(ROOT / "cases", target_is_directory=True)
     return tmp_path
 
 
@@ -113,9 +113,7 @@ def test_code_block_runs_as_written(block: Block, tmp_path: Path):
         f"{block.id} exited {proc.returncode}\n--- stdout\n{proc.stdout[-3000:]}\n--- stderr\n{proc.stderr[-3000:]}"
     )
     # nothing written into the working directory uninvited: new entries are reports/ or named in the block
-    uninvited = sorted(
-        p.name for p in cwd.iterdir() if p.name not in {".venv", "cases", "reports"} and p.name not in block.code
-    )
+    uninvited = sorted(p.name for p in cwd.iterdir() if p.name not in {".venv", "reports"} and p.name not in block.code)
     assert not uninvited, f"{block.id} wrote {uninvited} into its working directory"
 
 
