@@ -3,7 +3,8 @@
 Pure functions of the pad geometry and the film thickness, after Tsukui et al. (2010),
 Eq. (2)-(3), who cite Sasaki et al. (1958) and Yabe (1972). An *opposed pair* is two such films
 acting on one guide from both sides; when the guide moves by ``d`` towards one film, that film's
-gap becomes ``h0 - d`` and the other's ``h0 + d``.
+gap becomes ``h0 - d`` and the other's ``h0 + d``. Equations and their linearisation:
+docs/physics.md §Film law and §Linearisation.
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ Two kinds:
 
 This module holds data and pure functions only; it knows the plant builder by duck typing
 (``builder.add_dof``, ``builder.connections`` ...), so it imports nothing of the model.
+What each effect adds, with its source: docs/physics.md §Effects.
 """
 
 from __future__ import annotations
