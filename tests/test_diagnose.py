@@ -71,7 +71,7 @@ def test_hidden_effect_is_named_first_and_recovered(results, eid):
 def test_nothing_hidden_names_nothing(paper_cases):
     r = diagnose.diagnose(paper_cases["basic"], diagnose.target_from_frf(_measure(paper_cases["basic"])))
     assert r.named == []
-    assert "no significant discrepancy" in r.verdict
+    assert r.verdict == "no_discrepancy" and "within its noise" in r.verdict_text
     # the noise estimate from the data is the noise that was added (log-magnitude part: NOISE/sqrt 2)
     assert r.target.noise == pytest.approx(NOISE / np.sqrt(2), rel=0.15)
 
@@ -85,9 +85,16 @@ def test_two_hidden_effects_are_both_named(paper_cases):
 
 
 def test_tsukui2010_actual_table_points_at_the_film(paper_cases):
-    """The paper (§5.4): the actual table's film is probably thicker than the basic model's."""
+    """The paper (§5.4): the actual table's film is probably thicker than the basic model's.
+
+    Among the library's effects (the paper's own suspects): with four numbers, many of the case's
+    assumed values fit as well (any that lowers the pitch mode), so the parameter deviations are
+    left out here; the verdict says a peak table cannot validate anything.
+    """
     rows = [r for r in paper.peak_table() if r.row == "actual table"]
-    r = diagnose.diagnose(paper_cases["basic"], diagnose.target_from_peaks(rows, "tsukui2010"))
+    r = diagnose.diagnose(paper_cases["basic"], diagnose.target_from_peaks(rows, "tsukui2010"), "effects")
+    assert r.verdict == "partly_explained" and "no data to validate" in r.verdict_text
+    assert r.target.noise_assumed
     first = {r.named[0], *r.steps[0].ambiguous}
     assert "oil_film_thickness" in first
     fitted = next(c for c in r.steps[0].candidates if c["effect"] == "oil_film_thickness")

@@ -331,21 +331,20 @@ def cmd_effects(args: argparse.Namespace) -> int:
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
-    """Compare with a measurement, name the missing effects, write the updated case."""
+    """Compare with a measurement, name and validate what explains it, write the updated case."""
     from . import diagnose, plots
 
     c = _load(args)
-    target = diagnose.load_target(args.measured, args.row)
-    ids = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None
+    target = diagnose.load_target(args.measured, args.row, args.noise, args.averages)
+    if args.effects:
+        chosen: str | list[str] = [e.strip() for e in args.effects.split(",") if e.strip()]
+    else:
+        chosen = args.candidates
     progress = None if args.json else (lambda text: print(f"  {text}", file=sys.stderr, flush=True))
-    result = diagnose.diagnose(c, target, ids, progress=progress)
+    result = diagnose.diagnose(c, target, chosen, progress=progress)
     out = args.out if args.out is not None else REPORTS / c.name / "diagnosis"
     out.mkdir(parents=True, exist_ok=True)
-    case_path = out / f"{c.name}_diagnosed.toml"
-    text = diagnose.updated_case_text(result, c.chain[-1], case_path)
-    tmp = case_path.with_name(f".{case_path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(case_path)
+    case_path = result.save(out / f"{c.name}_diagnosed.toml")
     fig = plots.save(
         plots.diagnosis_figure(diagnose.overlay(result), f"{c.title}: diagnosis against {target.source}"),
         out / "diagnosis_overlay.png",
@@ -357,21 +356,30 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     tmp.write_text(json.dumps(data, indent=2, default=float), encoding="utf-8")
     tmp.replace(summary_path)
     data["files"].append(str(summary_path))
-    lines = [f"case {c.name} against {target.source} (noise estimate {100 * target.noise:.2f} %)", "", "comparison:"]
+    noise = f"{100 * target.noise:.2f} %, {target.noise_source}"
+    lines = [
+        f"case {c.name} against {target.source}",
+        f"noise {'(an assumption) ' if target.noise_assumed else ''}{noise}",
+        f"{len(result.candidate_ids)} candidates; hold-out: {result.holdout_why}",
+        "",
+        "comparison:",
+    ]
     for g in result.initial:
-        lines.append(
-            f"  {g.channel:<16} gap {g.gap_db:6.2f} dB RMS, {g.kind} in {g.band_hz[0]:.0f}-{g.band_hz[1]:.0f} Hz"
-        )
+        lines.append(f"  {g.channel:<16} gap {g.gap_db:6.2f} dB, {g.kind} in {diagnose.format_band(g.band_hz)}")
     lines.append("")
     for k, s in enumerate(result.steps, 1):
-        values = ", ".join(f"{key.split('.', 1)[1]} = {v:.4g}" for key, v in s.parameters.items())
+        hold = "" if s.stand_in is None else f", held-out {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB"
+        flags = [f for f, on in (("STAND-IN", s.stand_in), ("AT BOUND", bool(s.at_bound))) if on]
         lines.append(
-            f"step {k}: {s.effect}  (gap {s.gap_before_db:.2f} -> {s.gap_after_db:.2f} dB, BIC -{s.delta_bic:.1f})"
+            f"step {k}: {s.effect} ({s.kind}; gap {s.gap_before_db:.2f} -> {s.gap_after_db:.2f} dB{hold}, "
+            f"BIC -{s.delta_bic:.1f}){'  ' + ', '.join(flags) if flags else ''}"
         )
-        lines.append(f"         {values}")
+        for key, v in s.parameters.items():
+            at = s.values_at_step[key]
+            lines.append(f"         {key} = {v:.4g} {diagnose.unit_of(key)} (final joint fit; {at:.4g} at this step)")
     for a in result.ambiguous:
         lines.append(f"ambiguous: {a['note']}")
-    lines += ["", result.verdict]
+    lines += ["", f"verdict: {result.verdict}. {result.verdict_text}"]
     lines += [f"  remains: {r}" for r in result.remaining]
     lines += [f"wrote {f}" for f in data["files"]]
     _emit(args, data, "\n".join(lines))
@@ -928,9 +936,30 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("--measured", type=Path, required=True, help="measured FRF (.csv, .uff/.unv) or peak table (.csv)")
     p.add_argument(
-        "--effects", default=None, help="comma-separated effect ids to consider (default: the whole library)"
+        "--candidates",
+        choices=("effects", "parameters", "all"),
+        default="all",
+        help="what may explain the gap: library effects, deviations of the case's assumed or calibrated values, "
+        "or both (default all)",
+    )
+    p.add_argument(
+        "--effects",
+        default=None,
+        help="comma-separated candidate ids instead (effect ids or dotted keys such as table.mass)",
     )
     p.add_argument("--row", default=None, help="row of a peak table to use (default: its only measurement row)")
+    p.add_argument(
+        "--noise",
+        type=float,
+        default=None,
+        help="relative RMS noise of the measured FRF, e.g. 0.01 (default: from coherence or from the data)",
+    )
+    p.add_argument(
+        "--averages",
+        type=int,
+        default=None,
+        help="number of averages of an H1 estimate with coherence (default: the file's 'averages', if any)",
+    )
     p.set_defaults(func=cmd_diagnose)
     p = sub.add_parser("sweep", help="batched parameter map (1-3 axes): peaks, cross-axis ratio, natural frequencies")
     _common(p)

@@ -1,31 +1,28 @@
-"""Diagnosis: from a disagreement between model and measurement to a named physical effect.
+"""Diagnosis: from a disagreement between model and measurement to a named, validated explanation.
 
-The workflow (DESIGN §5):
+The workflow (docs: the README's diagnosis section):
 
-1. **Compare** the model with the measurement per channel: log-magnitude gap in dB (phase where
-   measured), paired peaks (frequency shift, amplitude ratio), peaks the model lacks or has extra.
-2. **Localise and classify** the gap: the band that carries most of it, and its kind (frequency
-   shift, amplitude only, extra peak, phase drift).
-3. **Explain**: fit every candidate effect of :mod:`xtalk.effects` (bounded least squares on the
-   weighted log-FRF residual, several starts), rank them by the Bayesian information criterion
-   ``BIC = chi^2 + k ln(M)`` (chi^2 normalised by the noise, k fitted parameters, M residuals),
-   and report candidates within :data:`TIE_BIC` of the best as ambiguous, with the measurement
-   that would separate them.
-4. **Add** the winner if it lowers the BIC by more than :data:`SIGNIFICANT_BIC` ("very strong"
-   evidence on the Kass-Raftery scale), refit jointly, and repeat; stop with "no significant
-   discrepancy" when nothing does, or when chi^2/M is within noise of 1.
-5. **Show**: named effects, fitted values, gaps, the updated case (which ``extends`` the original).
-
-The noise level is estimated from the measurement itself (second differences of the log FRF along
-frequency, robust median estimate), floored at :data:`NOISE_FLOOR`, so "significant" means
-"significant given the noise in these data".
+1. **Compare** the model with the measurement per channel (:mod:`xtalk.discrepancy`): the gap in
+   dB, paired peaks, the band carrying the gap and its kind.
+2. **Explain**: fit every candidate (:mod:`xtalk.candidates`: the effects of the library and the
+   case's own assumed or calibrated values) on top of the model, rank them by the Bayesian
+   information criterion (:mod:`xtalk.fitting`), report ties with the measurement that would
+   separate them.
+3. **Add** the winner if it lowers the BIC by more than ``SIGNIFICANT_BIC``, refit all named
+   candidates jointly, and repeat until nothing does or the data are explained to their noise.
+4. **Validate** every step on held-out data (:func:`xtalk.fitting.folds`): a candidate that closes
+   the fitted gap but not the held-out one is a **stand-in**, a fitted value at a bound of its
+   range is not plausible; the verdict is ``explained`` only when the held-out data are predicted
+   to within their noise by plausible values, none of them a stand-in.
+5. **Show**: steps with the values of the final joint refit (the per-step values kept, labelled),
+   gaps, the verdict, the updated case (:attr:`Diagnosis.updated_case`, :meth:`Diagnosis.save`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,496 +30,143 @@ from typing import Any
 
 import numpy as np
 
+from . import candidates as cand
 from . import effects as fx
 from .case import Case
+from .diagnosis_output import Overlay, overlay, summary, updated_case_text
+from .discrepancy import (
+    DB,
+    PEAK_AMP_SIGMA,
+    PEAK_FREQ_SIGMA_HZ,
+    ChannelGap,
+    Target,
+    compare,
+    estimate_noise,
+    format_band,
+    gap_db,
+    gap_hz,
+    load_target,
+    model_response,
+    n_residuals,
+    residual,
+    target_from_frf,
+    target_from_peaks,
+    within_noise,
+)
 from .errors import InputError
-from .frequency import frf, peaks
+from .fitting import EXACT_TIE_BIC, SIGNIFICANT_BIC, TIE_BIC, Fit, fit, folds, holdout, rank
+from .frequency import frf
 from .model import assemble, linearize
 
-#: BIC improvement an effect must bring to be added [1].
-SIGNIFICANT_BIC = 10.0
-#: Candidates whose BIC lies within this of the best are reported as ambiguous [1].
-TIE_BIC = 10.0
-#: BIC differences below this are no evidence at all: such ties go to the earlier library entry [1].
-EXACT_TIE_BIC = 0.1
-#: Smallest noise level assumed in log-FRF units (0.017 dB, 0.1 % in magnitude): model-form precision [1].
-NOISE_FLOOR = 2e-3
-#: Peak-table resolution: frequency [Hz] and relative amplitude [1] (the paper quotes 10 Hz steps, 2-3 digits).
-PEAK_FREQ_SIGMA_HZ = 1.0
-PEAK_AMP_SIGMA = 0.05
-#: A phase residual this many noise levels wide, with magnitudes matching, counts as phase drift [1].
-PHASE_DRIFT_NOISES = 30.0
-#: Largest number of effects named in one diagnosis.
+__all__ = [
+    "EXACT_TIE_BIC",
+    "MAX_EFFECTS",
+    "PEAK_AMP_SIGMA",
+    "PEAK_FREQ_SIGMA_HZ",
+    "SIGNIFICANT_BIC",
+    "STAND_IN_FRACTION",
+    "TIE_BIC",
+    "VERDICTS",
+    "ChannelGap",
+    "Diagnosis",
+    "Fit",
+    "Overlay",
+    "Step",
+    "Target",
+    "as_target",
+    "compare",
+    "diagnose",
+    "estimate_noise",
+    "format_band",
+    "gap_db",
+    "gap_hz",
+    "load_target",
+    "model_response",
+    "overlay",
+    "residual",
+    "summary",
+    "target_from_frf",
+    "target_from_peaks",
+    "unit_of",
+    "updated_case_text",
+]
+
+#: Largest number of candidates named in one diagnosis.
 MAX_EFFECTS = 4
-#: Local starts per fitted parameter (plus the neutral/default start).
-STARTS_PER_PARAM = 4
-
-
-# --- data in ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Target:
-    """What the model is compared with: an FRF or a table of peaks.
-
-    Attributes
-    ----------
-    kind : str
-        ``frf`` or ``peaks``.
-    channels : tuple of (str, str)
-        (output, input) of each channel.
-    omega : numpy.ndarray
-        FRF frequencies [rad/s] (empty for peaks).
-    response : numpy.ndarray
-        Measured complex FRF (n_omega, n_channels) [output unit / V] (empty for peaks).
-    has_phase : bool
-        Whether the FRF phase is measured.
-    weight : numpy.ndarray
-        1 / noise of each FRF point (n_omega, n_channels) [1].
-    peak_freq_hz, peak_accel : numpy.ndarray
-        Measured peak frequency [Hz] and amplitude [m/s^2] per channel (peaks only).
-    drive : float
-        Drive level of the peak table [V].
-    source : str
-        Where the data came from.
-    noise : float
-        Estimated noise in natural-log units (relative magnitude error) [1].
-    """
-
-    kind: str
-    channels: tuple[tuple[str, str], ...]
-    omega: np.ndarray
-    response: np.ndarray
-    has_phase: bool
-    weight: np.ndarray
-    peak_freq_hz: np.ndarray
-    peak_accel: np.ndarray
-    drive: float
-    source: str
-    noise: float
-
-
-def estimate_noise(response: np.ndarray) -> float:
-    """Noise of a measured FRF in log units, from second differences along frequency [1].
-
-    For white noise of standard deviation s on a smooth curve, the second difference has standard
-    deviation s*sqrt(6); a median estimate ignores the few points where the curve itself bends.
-    """
-    logs = np.log(np.abs(response))
-    d2 = np.diff(logs, n=2, axis=0)
-    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
-    return float(max(np.median(mad) / 0.6745 / math.sqrt(6.0), NOISE_FLOOR))
-
-
-def target_from_frf(meas: Any) -> Target:
-    """Wrap a measured FRF (``xtalk.measurement.Measurement``) as a diagnosis target."""
-    h = np.asarray(meas.response)
-    if np.any(np.abs(h) == 0):
-        raise InputError(f"{meas.source}: the FRF has exact zeros; expected non-zero responses on every channel.")
-    sigma = estimate_noise(h)
-    weight = np.full(h.shape, 1.0 / sigma)
-    if meas.coherence is not None:  # low-coherence points carry little information
-        coh = np.asarray(meas.coherence)
-        weight = np.where(coh >= 0.5, weight * np.sqrt(np.clip(coh, 0.5, 1.0)), 0.0)
-    empty = np.zeros(0)
-    return Target(
-        "frf",
-        tuple(meas.channels),
-        np.asarray(meas.omega),
-        h,
-        bool(meas.has_phase),
-        weight,
-        empty,
-        empty,
-        0.0,
-        str(meas.source),
-        sigma,
-    )
-
-
-def target_from_peaks(rows: Sequence[Any], source: str) -> Target:
-    """Wrap peak-table rows (``xtalk.paper.PeakRow``, one row label) as a diagnosis target."""
-    if not rows:
-        raise InputError(f"{source}: no peak rows to diagnose; expected at least one channel.")
-    labels = {r.row for r in rows}
-    if len(labels) != 1:
-        raise InputError(f"{source}: rows {sorted(labels)} mixed; expected one row label (choose with --row).")
-    drives = {r.drive_v for r in rows}
-    if len(drives) != 1:
-        raise InputError(f"{source}: different drive levels {sorted(drives)} in one row; expected one.")
-    empty = np.zeros(0)
-    return Target(
-        "peaks",
-        tuple((r.channel, r.input) for r in rows),
-        empty,
-        empty,
-        False,
-        empty,
-        np.array([r.freq_hz for r in rows]),
-        np.array([r.accel_mps2 for r in rows]),
-        drives.pop(),
-        f"{source} ({labels.pop()})",
-        PEAK_AMP_SIGMA,
-    )
-
-
-def load_target(path: Path, row: str | None = None) -> Target:
-    """Read a measured file as a diagnosis target.
-
-    A peak table (``row`` picks its measurement row) or an FRF (CSV / UFF 58, through
-    :func:`xtalk.measurement.load`).
-    """
-    from . import measurement, paper
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(
-            f"--measured {path}: no such file; expected a measured FRF (CSV or UFF type 58) or a peak table."
-        )
-    head = ""
-    if path.suffix.lower() == ".csv":
-        lines = [
-            ln
-            for ln in path.read_text(encoding="utf-8", errors="replace").splitlines()
-            if ln.strip() and not ln.startswith("#")
-        ]
-        head = lines[0].lstrip("\ufeff") if lines else ""
-    if head.startswith("row,case,input,channel"):
-        rows = paper.peak_table(path)
-        labels = sorted({r.row for r in rows if not r.case}) if row is None else [row]
-        if row is None and len(labels) != 1:
-            raise InputError(
-                f"--measured {path}: the table has measurement rows {labels}; expected one, choose it with --row."
-            )
-        chosen = [r for r in rows if r.row == labels[0]]
-        if not chosen:
-            raise InputError(f"--row {row!r}: no such row in {path}; expected one of {sorted({r.row for r in rows})}.")
-        return target_from_peaks(chosen, str(path))
-    return target_from_frf(measurement.load(path))
-
-
-# --- model against target --------------------------------------------------------------------
-
-
-def model_response(case: Case, target: Target) -> np.ndarray:
-    """Model FRF on the target's channels and frequencies [output unit / V]."""
-    lin = linearize(assemble(case))
-    h = frf(lin, target.omega)
-    return np.stack([h[:, lin.output(o), lin.input(i)] for o, i in target.channels], axis=1)
-
-
-def _peak_values(case: Case, target: Target) -> tuple[np.ndarray, np.ndarray]:
-    from .frequency import grid
-
-    lin = linearize(assemble(case))
-    w = grid(case)
-    h = frf(lin, w)
-    f, a = [], []
-    for o, i in target.channels:
-        p = peaks(lin, w, target.drive, i, outputs=(o,), response=h)[o]
-        f.append(p.freq_hz)
-        a.append(p.amplitude)
-    return np.array(f), np.array(a)
-
-
-def residual(case: Case, target: Target) -> np.ndarray:
-    """Noise-normalised residual vector of a case against a target [1]."""
-    if target.kind == "peaks":
-        f, a = _peak_values(case, target)
-        return np.concatenate(
-            [(f - target.peak_freq_hz) / PEAK_FREQ_SIGMA_HZ, np.log(a / target.peak_accel) / PEAK_AMP_SIGMA]
-        )
-    ratio = model_response(case, target) / target.response
-    parts = [np.log(np.abs(ratio)) * target.weight]
-    if target.has_phase:
-        parts.append(np.angle(ratio) * target.weight)
-    return np.concatenate([p.ravel() for p in parts])
-
-
-def gap_db(case: Case, target: Target) -> float:
-    """RMS log-magnitude gap between model and measurement [dB].
-
-    For a peak table: the RMS of 20 log10 of the peak-amplitude ratios only; the frequency part of
-    the gap is :func:`gap_hz`.
-    """
-    if target.kind == "peaks":
-        _, a = _peak_values(case, target)
-        return float(np.sqrt(np.mean((20 * np.log10(a / target.peak_accel)) ** 2)))
-    ratio = model_response(case, target) / target.response
-    mask = target.weight > 0
-    return float(np.sqrt(np.mean((20 * np.log10(np.abs(ratio[mask]))) ** 2)))
-
-
-def gap_hz(case: Case, target: Target) -> float:
-    """RMS peak-frequency gap of a peak table [Hz] (0 for an FRF, whose gap_db holds it all)."""
-    if target.kind != "peaks":
-        return 0.0
-    f, _ = _peak_values(case, target)
-    return float(np.sqrt(np.mean((f - target.peak_freq_hz) ** 2)))
-
-
-# --- compare and classify --------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ChannelGap:
-    """The gap on one channel.
-
-    Attributes
-    ----------
-    channel : str
-        ``output/input``.
-    gap_db : float
-        RMS log-magnitude gap [dB].
-    band_hz : tuple of float
-        Band carrying most of the gap [Hz].
-    kind : str
-        ``frequency shift``, ``amplitude only``, ``extra peak``, ``missing peak``, ``phase drift``
-        or ``none``.
-    peaks : list of dict
-        Paired peaks: measured and model frequency [Hz], amplitude ratio model/measured [1];
-        unpaired ones with the other side None.
-    """
-
-    channel: str
-    gap_db: float
-    band_hz: tuple[float, float]
-    kind: str
-    peaks: list[dict]
-
-
-def _local_peaks(mag: np.ndarray, prominence_db: float = 3.0) -> list[int]:
-    from scipy.signal import find_peaks
-
-    idx, _ = find_peaks(20 * np.log10(mag), prominence=prominence_db)
-    return [int(k) for k in idx]
-
-
-def compare(case: Case, target: Target) -> list[ChannelGap]:
-    """Per-channel gap, paired peaks and the kind of discrepancy."""
-    out = []
-    if target.kind == "peaks":
-        f, a = _peak_values(case, target)
-        for k, (o, i) in enumerate(target.channels):
-            shift = f[k] - target.peak_freq_hz[k]
-            ratio = a[k] / target.peak_accel[k]
-            kind = (
-                "frequency shift"
-                if abs(shift) > 2 * PEAK_FREQ_SIGMA_HZ
-                else "amplitude only"
-                if abs(math.log(ratio)) > 2 * PEAK_AMP_SIGMA
-                else "none"
-            )
-            out.append(
-                ChannelGap(
-                    f"{o}/{i}",
-                    abs(20 * math.log10(ratio)),
-                    (float(target.peak_freq_hz[k]),) * 2,
-                    kind,
-                    [
-                        {
-                            "measured_hz": float(target.peak_freq_hz[k]),
-                            "model_hz": float(f[k]),
-                            "amplitude_ratio": float(ratio),
-                        }
-                    ],
-                )
-            )
-        return out
-    f = target.omega / (2 * np.pi)
-    model = model_response(case, target)
-    for k, (o, i) in enumerate(target.channels):
-        meas = target.response[:, k]
-        err_db = 20 * np.log10(np.abs(model[:, k] / meas))
-        gap = float(np.sqrt(np.mean(err_db**2)))
-        pm, pd = _local_peaks(np.abs(meas)), _local_peaks(np.abs(model[:, k]))
-        pairs, used = [], set()
-        for jm in pm:
-            cands = [jd for jd in pd if jd not in used]
-            jd = min(cands, key=lambda j: abs(f[j] - f[jm])) if cands else None
-            if jd is not None and abs(f[jd] - f[jm]) < 0.3 * f[jm]:
-                used.add(jd)
-                pairs.append(
-                    {
-                        "measured_hz": float(f[jm]),
-                        "model_hz": float(f[jd]),
-                        "amplitude_ratio": float(abs(model[jd, k]) / abs(meas[jm])),
-                    }
-                )
-            else:
-                pairs.append({"measured_hz": float(f[jm]), "model_hz": None, "amplitude_ratio": None})
-        pairs += [
-            {"measured_hz": None, "model_hz": float(f[jd]), "amplitude_ratio": None} for jd in pd if jd not in used
-        ]
-        # the band: the contiguous stretch around the worst point where the gap exceeds half its peak
-        worst = int(np.argmax(np.abs(err_db)))
-        over = np.abs(err_db) > 0.5 * abs(err_db[worst])
-        lo = hi = worst
-        while lo > 0 and over[lo - 1]:
-            lo -= 1
-        while hi < f.size - 1 and over[hi + 1]:
-            hi += 1
-        noise_db = 20 / math.log(10) * target.noise
-        kind = "none"
-        if gap > 3 * noise_db:
-            shifted = [
-                p
-                for p in pairs
-                if p["model_hz"]
-                and p["measured_hz"]
-                and abs(p["model_hz"] - p["measured_hz"]) > max(0.5, 0.01 * p["measured_hz"])
-            ]
-            if any(p["model_hz"] is None for p in pairs):
-                kind = "extra peak"
-            elif any(p["measured_hz"] is None for p in pairs):
-                kind = "missing peak"
-            elif shifted:
-                kind = "frequency shift"
-            else:
-                kind = "amplitude only"
-        elif target.has_phase:
-            phase = np.unwrap(np.angle(model[:, k] / meas))
-            if np.max(np.abs(phase)) > PHASE_DRIFT_NOISES * target.noise:
-                kind = "phase drift"
-        out.append(ChannelGap(f"{o}/{i}", gap, (float(f[lo]), float(f[hi])), kind, pairs))
-    return out
-
-
-# --- explain ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Fit:
-    """One candidate fitted on top of the current model.
-
-    Attributes
-    ----------
-    effect : str
-        Effect id.
-    parameters : dict
-        Fitted values by dotted key ``effects.<id>.<param>`` (joint refits of effects already
-        named included) [SI].
-    chi2 : float
-        Sum of squared normalised residuals [1].
-    bic : float
-        chi2 + k ln(M) [1].
-    k : int
-        Number of fitted parameters [1].
-    nfev : int
-        Model evaluations spent [1].
-    """
-
-    effect: str
-    parameters: dict[str, float]
-    chi2: float
-    bic: float
-    k: int
-    nfev: int
-
-
-def _transform(p: fx.Param) -> tuple[Callable[[float], float], Callable[[float], float], float, float]:
-    if p.log:
-        return math.log, math.exp, math.log(p.bounds[0]), math.log(p.bounds[1])
-    return (lambda x: x), (lambda u: u), p.bounds[0], p.bounds[1]
-
-
-def fit(case: Case, target: Target, effect_ids: Sequence[str], base: dict[str, float] | None = None) -> Fit:
-    """Fit the fitted parameters of some effects jointly on top of ``case`` (bounded, multi-start).
-
-    ``base`` gives starting values for effects already named (from the previous step).
-    """
-    from scipy.optimize import least_squares
-
-    keys, to_u, from_u, lo, hi, start = [], [], [], [], [], []
-    fixed: dict[str, float] = {}
-    for eid in effect_ids:
-        effect = fx.LIBRARY[eid]
-        neutral = effect.neutral(case)
-        for name, p in effect.params.items():
-            key = f"effects.{eid}.{name}"
-            value = (base or {}).get(key, case.values[key].si if key in case.values else neutral[name])
-            if not p.fit:
-                fixed[key] = value
-                continue
-            t, inv, a, b = _transform(p)
-            keys.append(key)
-            to_u.append(t)
-            from_u.append(inv)
-            lo.append(a)
-            hi.append(b)
-            start.append(min(max(t(value), a), b))
-    lo_a, hi_a = np.array(lo), np.array(hi)
-    counter = {"n": 0}
-
-    def values(u: np.ndarray) -> dict[str, float]:
-        return {**fixed, **{k: f(x) for k, f, x in zip(keys, from_u, u, strict=True)}}
-
-    def res(u: np.ndarray) -> np.ndarray:
-        counter["n"] += 1
-        try:
-            return residual(case.with_values(values(u), source="diagnose"), target)
-        except (InputError, np.linalg.LinAlgError, FloatingPointError):
-            return np.full(_m(target), 1e6)  # a parameter set the model cannot build: far off
-
-    # starts: the given/neutral point, plus a spread over the bounds for the newest effect's
-    # parameters (multi-modal: a mode can be matched by more than one frequency)
-    new = [j for j, k in enumerate(keys) if k.split(".")[1] == effect_ids[-1]]
-    starts = [np.array(start)]
-    for j in new:
-        for q in np.linspace(0.1, 0.9, STARTS_PER_PARAM):
-            s = np.array(start)
-            s[j] = lo_a[j] + q * (hi_a[j] - lo_a[j])
-            starts.append(s)
-    scored = sorted(((float(np.sum(res(s) ** 2)), i) for i, s in enumerate(starts)))
-    best = None
-    for _, i in scored[:2]:
-        sol = least_squares(
-            res, starts[i], bounds=(lo_a - 1e-12, hi_a + 1e-12), x_scale="jac", max_nfev=60, diff_step=1e-5
-        )
-        if best is None or sol.cost < best.cost:
-            best = sol
-    chi2 = float(2 * best.cost)
-    m = _m(target)
-    return Fit(effect_ids[-1], values(best.x), chi2, chi2 + len(keys) * math.log(m), len(keys), counter["n"])
-
-
-def _m(target: Target) -> int:
-    """Number of residuals that carry information (zero-weight points excluded)."""
-    if target.kind == "peaks":
-        return 2 * len(target.channels)
-    return int(np.count_nonzero(target.weight) * (2 if target.has_phase else 1))
-
-
-# --- the workflow ----------------------------------------------------------------------------
+#: A step is a stand-in when it closes less than this fraction of its fitted gap reduction on the
+#: held-out data [1]: a real explanation predicts data it did not see about as well as it fits.
+STAND_IN_FRACTION = 0.5
+#: The four verdicts of the JSON ``verdict`` field.
+VERDICTS = ("no_discrepancy", "explained", "partly_explained", "not_explained")
 
 
 @dataclass(frozen=True)
 class Step:
-    """One named effect.
+    """One named candidate.
 
     Attributes
     ----------
     effect : str
-        Effect id.
+        Candidate id: effect id or dotted case key.
+    kind : str
+        ``effect`` or ``parameter``.
     parameters : dict
-        All fitted values after this step, by dotted key [SI].
+        The candidate's fitted values after the final joint refit, by dotted key [SI].
+    values_at_step : dict
+        The same values as fitted in this step's round, before later candidates joined [SI].
+    fixed : dict
+        Values the candidate sets without fitting (an effect's other parameters) [SI].
+    bounds : dict
+        Search (and plausible) range of each fitted value [SI].
     gap_before_db, gap_after_db : float
-        RMS gap before and after adding the effect [dB].
+        Gap on all data before and after this step (one measure, see :mod:`xtalk.discrepancy`) [dB].
+    holdout_gap_before_db, holdout_gap_db : float
+        Gap on held-out data before and after this step, each point predicted by the fit that did not
+        see it, over the informative folds (:class:`xtalk.fitting.Validation`); NaN when none is [dB].
     delta_bic : float
         BIC improvement [1].
     candidates : list of dict
         Every candidate of this round: effect, chi2, bic, parameters.
     ambiguous : list of str
-        Effects as good as the winner (within TIE_BIC).
+        Candidates as good as this one (within TIE_BIC).
+    at_bound : list of str
+        Fitted keys at a bound of their range.
+    stand_in : bool or None
+        True when the held-out prediction falls short of the full-data fit on the same points by more
+        than STAND_IN_FRACTION of that fit's gain there; None when no fold could check it.
+    holdout_gap_full_db : float
+        Gap of the full-data fit on the same held-out points [dB].
+    holdout_informative : tuple of bool
+        Per fold, whether its training part showed the step significantly.
     """
 
     effect: str
+    kind: str
     parameters: dict[str, float]
+    values_at_step: dict[str, float]
+    fixed: dict[str, float]
+    bounds: dict[str, tuple[float, float]]
     gap_before_db: float
     gap_after_db: float
+    holdout_gap_before_db: float
+    holdout_gap_db: float
     delta_bic: float
     candidates: list[dict]
     ambiguous: list[str]
+    at_bound: list[str]
+    stand_in: bool | None
+    holdout_gap_full_db: float = math.nan
+    holdout_informative: tuple[bool, ...] = ()
+
+    @property
+    def plausible(self) -> bool:
+        """Whether every fitted value lies inside its plausible range, off its bounds."""
+        return not self.at_bound and all(lo <= self.parameters[k] <= hi for k, (lo, hi) in self.bounds.items())
+
+    @property
+    def validated(self) -> bool:
+        """Plausible and confirmed on held-out data."""
+        return self.plausible and self.stand_in is False
 
 
 @dataclass(frozen=True)
@@ -536,23 +180,38 @@ class Diagnosis:
     target : Target
         The measurement.
     initial : list of ChannelGap
-        Comparison before any effect.
+        Comparison before any step.
     steps : list of Step
-        Effects named, in order.
+        Candidates named, in order.
     final : list of ChannelGap
-        Comparison after the last step.
+        Comparison of the updated case.
     updated : Case
-        The case with the named effects at their fitted values.
+        The case with the named candidates at their fitted values (see :attr:`updated_case`).
     ambiguous : list of dict
         ``{"effects": [...], "note": str}`` for every tie met on the way.
     verdict : str
-        One-paragraph summary.
+        One of :data:`VERDICTS`.
+    verdict_text : str
+        The verdict in one sentence.
     remaining : list of str
         What the updated model still does not explain.
     chi2_per_point : float
         chi^2 / M of the updated model (about 1 when explained to the noise) [1].
     nfev : int
         Model evaluations in all [1].
+    holdout_scheme : str
+        ``inputs``, ``channels``, ``bands`` or ``none``.
+    holdout_why : str
+        Why that split.
+    candidate_ids : tuple of str
+        Every candidate considered.
+    fits : int
+        Candidate fits run (hold-out folds included) [1].
+    seconds : float
+        Wall-clock time of the diagnosis [s].
+    holdout_cases : tuple of Case
+        Per hold-out fold, the updated case as fitted without that fold's points (empty without
+        steps or a hold-out).
     """
 
     case: Case
@@ -563,41 +222,135 @@ class Diagnosis:
     updated: Case
     ambiguous: list[dict]
     verdict: str
+    verdict_text: str
     remaining: list[str]
     chi2_per_point: float
-    nfev: int = field(default=0)
+    nfev: int = 0
+    holdout_scheme: str = "none"
+    holdout_why: str = ""
+    candidate_ids: tuple[str, ...] = field(default=())
+    fits: int = 0
+    seconds: float = 0.0
+    holdout_cases: tuple[Case, ...] = ()
 
     @property
     def named(self) -> list[str]:
-        """Effect ids in the order they were added."""
+        """Candidate ids in the order they were added."""
         return [s.effect for s in self.steps]
 
     @property
     def gap_before_db(self) -> float:
-        """RMS gap of the original model [dB]."""
+        """Gap of the original model [dB]."""
         return self.steps[0].gap_before_db if self.steps else gap_db(self.case, self.target)
 
     @property
     def gap_after_db(self) -> float:
-        """RMS gap of the updated model [dB]."""
+        """Gap of the updated model [dB]."""
         return self.steps[-1].gap_after_db if self.steps else self.gap_before_db
 
+    @property
+    def updated_case(self) -> Case:
+        """The case with what was fitted, answering in the case's own keys.
 
-def _separation_note(case: Case, a: Fit, b: Fit, target: Target) -> str:
+        A parameter effect is written to the keys it overrides (``updated["bearing.h0"]`` is the
+        fitted h0 when ``oil_film_thickness`` was named); physics effects stay ``effects.*`` keys.
+        Every changed value has the source "fitted by xtalk diagnose to FILE".
+        """
+        return self.updated
+
+    def to_dict(self) -> dict:
+        """The ``--json`` contract of ``xtalk diagnose`` (see :func:`summary`)."""
+        return summary(self)
+
+    def table(self) -> Any:
+        """The steps as a pandas DataFrame, one row per fitted value (SI units in ``unit``)."""
+        import pandas as pd
+
+        rows = []
+        for n, s in enumerate(self.steps, 1):
+            for key, value in s.parameters.items():
+                rows.append(
+                    {
+                        "step": n,
+                        "candidate": s.effect,
+                        "kind": s.kind,
+                        "key": key,
+                        "value": value,
+                        "value_at_step": s.values_at_step.get(key, math.nan),
+                        "unit": unit_of(key),
+                        "low": s.bounds[key][0],
+                        "high": s.bounds[key][1],
+                        "at_bound": key in s.at_bound,
+                        "plausible": s.plausible,
+                        "gap_before_db": s.gap_before_db,
+                        "gap_after_db": s.gap_after_db,
+                        "holdout_gap_before_db": s.holdout_gap_before_db,
+                        "holdout_gap_db": s.holdout_gap_db,
+                        "delta_bic": s.delta_bic,
+                        "stand_in": s.stand_in,
+                        "ambiguous_with": ", ".join(s.ambiguous),
+                    }
+                )
+        return pd.DataFrame(rows)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the updated case as a case file that ``extends`` the original (atomic write)."""
+        path = Path(path)
+        if not path.parent.is_dir():
+            raise InputError(f"{path}: folder {path.parent} does not exist; expected an existing folder.")
+        text = updated_case_text(self, self.case.chain[-1], path)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
+        return path
+
+
+def unit_of(key: str) -> str:
+    """Canonical unit of a candidate's dotted key."""
+    from .case import SCHEMA
+
+    if key.startswith("effects."):
+        _, eid, name = key.split(".")
+        return fx.LIBRARY[eid].params[name].unit
+    return SCHEMA[key].unit
+
+
+def as_target(measured: Any, row: str | None = None, noise: float | None = None, averages: int | None = None) -> Target:
+    """A diagnosis target from a Target, a Measurement, peak-table rows or a path."""
+    from .measurement import Measurement
+
+    if isinstance(measured, Target):
+        return measured
+    if isinstance(measured, Measurement):
+        return target_from_frf(measured, noise, averages)
+    if isinstance(measured, (str, Path)):
+        return load_target(Path(measured), row, noise, averages)
+    if isinstance(measured, Sequence) and measured and all(hasattr(r, "accel_mps2") for r in measured):
+        rows = [r for r in measured if row is None or r.row == row]
+        return target_from_peaks(rows, "peak table")
+    raise TypeError(
+        f"diagnose: measured is a {type(measured).__name__}; expected a Measurement, a Target, peak-table rows "
+        "(xtalk.paper.PeakRow) or a path to a measured file."
+    )
+
+
+def _separation_note(case: Case, a: Fit, b: Fit, pool: dict[str, cand.Candidate]) -> str:
     """Say how two equally good explanations could be told apart."""
-    ea, eb = fx.LIBRARY[a.effect], fx.LIBRARY[b.effect]
-    if b.effect in ea.ties:
-        return ea.ties[b.effect]
-    if a.effect in eb.ties:
-        return eb.ties[a.effect]
-    # otherwise find where their fitted models differ most, on every output and input the model has
-    la = linearize(assemble(case.with_values(a.parameters, source="diagnose")))
-    lb = linearize(assemble(case.with_values(b.parameters, source="diagnose")))
+    ca, cb = pool[a.effect], pool[b.effect]
+    if b.effect in ca.ties:
+        return ca.ties[b.effect]
+    if a.effect in cb.ties:
+        return cb.ties[a.effect]
+    # otherwise find where their fitted models differ most, on every sensor and coil current
+    la = linearize(assemble(case.with_values({**ca.fixed, **a.parameters}, source="diagnose")))
+    lb = linearize(assemble(case.with_values({**cb.fixed, **b.parameters}, source="diagnose")))
     w = 2 * np.pi * np.geomspace(2.0, 2000.0, 600)
     ha, hb = frf(la, w), frf(lb, w)
     best = (0.0, "", "", 0.0)
-    for o in ("a_h_center", "a_v_edge", "i_h", "i_v"):
-        for i in ("e_h", "e_v"):
+    for o, unit in zip(la.outputs, la.output_units, strict=True):
+        if unit not in ("m/s^2", "A") or o not in lb.outputs:
+            continue
+        for i in la.inputs:
             x, y = ha[:, la.output(o), la.input(i)], hb[:, lb.output(o), lb.input(i)]
             # a channel that is zero by symmetry in both models holds rounding noise only
             floor = 1e-6 * max(np.abs(ha[:, la.output(o)]).max(), np.abs(hb[:, lb.output(o)]).max())
@@ -616,257 +369,253 @@ def _separation_note(case: Case, a: Fit, b: Fit, target: Target) -> str:
     )
 
 
+def _apply(case: Case, pool: dict[str, cand.Candidate], named: Sequence[str], values: dict[str, float]) -> Case:
+    """The case with named candidates at values, parameter effects written to the keys they stand for."""
+    out: dict[str, float] = {}
+    for cid in named:
+        c = pool[cid]
+        mine = {**c.fixed, **{k: values[k] for k in c.keys}}
+        effect = fx.LIBRARY.get(cid) if c.kind == "effect" else None
+        if effect is not None and effect.overrides is not None:
+            out.update(effect.overrides(case, {k.split(".")[2]: v for k, v in mine.items()}))
+        else:
+            out.update(mine)
+    return case.with_values(out, source="diagnose") if out else case
+
+
 def diagnose(
-    case: Case, target: Target, candidates: Sequence[str] | None = None, progress: Callable[[str], None] | None = None
+    case: Case,
+    measured: Any,
+    candidates: str | Sequence[str] | None = "all",
+    progress: Callable[[str], None] | None = None,
+    *,
+    row: str | None = None,
+    noise: float | None = None,
+    averages: int | None = None,
 ) -> Diagnosis:
-    """Find, name and fit the effects that explain a measurement (see module docstring).
+    """Find, name, fit and validate what explains a measurement (see module docstring).
 
     Parameters
     ----------
     case : Case
         The model to diagnose (effects it already has stay, at their values).
-    target : Target
-        The measurement (:func:`target_from_frf` or :func:`target_from_peaks`).
-    candidates : sequence of str, optional
-        Effect ids to consider (default: the whole library minus those the case already has).
+    measured : Measurement, Target, sequence of PeakRow, str or Path
+        The measurement (a path is read by :func:`load_target`).
+    candidates : str or sequence of str, optional
+        ``all`` (default), ``effects`` or ``parameters``, or explicit ids (effect ids, dotted keys).
     progress : callable, optional
         Called with a short text as each candidate is fitted.
+    row : str, optional
+        Row of a peak table.
+    noise : float, optional
+        Relative RMS noise of the FRF, if known [1].
+    averages : int, optional
+        Number of averages of an H1 estimate with coherence [1].
+
+    Returns
+    -------
+    Diagnosis
     """
-    ids = list(candidates) if candidates else [e for e in fx.LIBRARY if e not in case.effects]
-    unknown = [e for e in ids if e not in fx.LIBRARY]
-    if unknown:
-        raise InputError(f"--effects: unknown effect(s) {unknown}; expected ids from {sorted(fx.LIBRARY)}.")
-    m = _m(target)
+    t_start = time.perf_counter()
+    target = as_target(measured, row, noise, averages)
+    pool_list = cand.build(case, candidates if candidates else "all")
+    pool = {c.id: c for c in pool_list}
+    order = list(pool)
+    m = n_residuals(target)
+    split = folds(target)
     initial = compare(case, target)
-    current_chi2 = float(np.sum(residual(case, target) ** 2))
-    current_bic = current_chi2
+    chi2_0 = float(np.sum(residual(case, target) ** 2))
+    chi2, bic = chi2_0, chi2_0
     named: list[str] = []
     values: dict[str, float] = {}
-    steps: list[Step] = []
+    rounds: list[dict] = []
     ties: list[dict] = []
-    nfev = 0
+    nfev = n_fits = 0
     gap_now = gap_db(case, target)
-    while len(named) < MAX_EFFECTS:
-        k_now = sum(len(fx.LIBRARY[e].fitted) for e in named)
-        if current_chi2 / m < 1.0 + 5.0 * math.sqrt(2.0 / m):
-            break  # explained to within the noise
+    fold_vals: list[dict[str, float]] = [{} for _ in split.masks]
+    fold_cases: list[Case] = [case for _ in split.masks]
+    while len(named) < MAX_EFFECTS and not within_noise(chi2, m):
+        k_now = sum(len(pool[e].params) for e in named)
         fits = []
-        for eid in ids:
-            if eid in named or k_now + len(fx.LIBRARY[eid].fitted) > m // 2:
+        for c in pool_list:
+            if c.id in named or k_now + len(c.params) > m // 2:
                 continue  # keep at least twice as many data as fitted parameters (a peak table has few)
             if progress:
-                progress(f"round {len(named) + 1}: fitting {eid}")
-            f = fit(case, target, [*named, eid], values)
+                progress(f"round {len(named) + 1}: fitting {c.id}")
+            f = fit(case, target, [*(pool[e] for e in named), c], values)
             nfev += f.nfev
+            n_fits += 1
             fits.append(f)
-        if not fits:
+        best, tied, ordered = rank(fits, bic, order)
+        if best is None:
             break
-        # exact ties (degenerate effects) go to the earlier library entry: parameter errors come
-        # before missing physics, the simpler explanation first
-        order = list(fx.LIBRARY)
-        fits.sort(key=lambda f: (f.bic, order.index(f.effect)))
-        near = [f for f in fits if f.bic - fits[0].bic <= EXACT_TIE_BIC]
-        best = min(near, key=lambda f: order.index(f.effect))
-        fits.remove(best)
-        fits.insert(0, best)
-        delta = current_bic - best.bic
-        if delta <= SIGNIFICANT_BIC:
-            break
-        tied = [f for f in fits[1:] if f.bic - best.bic < TIE_BIC and current_bic - f.bic > SIGNIFICANT_BIC]
         for f in tied:
             ties.append(
                 {
                     "effects": [best.effect, f.effect],
                     "note": f"{best.effect} and {f.effect} explain this equally well (BIC {best.bic:.1f} vs "
-                    f"{f.bic:.1f}). {_separation_note(case, best, f, target)}",
+                    f"{f.bic:.1f}). {_separation_note(case, best, f, pool)}",
                 }
             )
-        updated = case.with_values(best.parameters, source="diagnose")
-        gap_after = gap_db(updated, target)
-        steps.append(
-            Step(
-                best.effect,
-                dict(best.parameters),
-                gap_now,
-                gap_after,
-                float(delta),
-                [{"effect": f.effect, "chi2": f.chi2, "bic": f.bic, "parameters": f.parameters} for f in fits],
-                [f.effect for f in tied],
-            )
-        )
         named.append(best.effect)
         values = dict(best.parameters)
-        current_chi2, current_bic, gap_now = best.chi2, best.bic, gap_after
-    updated = case.with_values(values, source="diagnose") if values else case
+        now = list(named)
+
+        def make(v: dict[str, float], now: list[str] = now) -> Case:
+            return _apply(case, pool, now, v)
+
+        full = make(values)
+        check = holdout(
+            case, target, split, [pool[e] for e in named], make, full, values, fold_vals, fold_cases, progress
+        )
+        nfev += check.nfev
+        n_fits += len(split.masks)
+        fold_vals = check.values or fold_vals
+        fold_cases = [make(v) for v in check.values] or fold_cases
+        gap_after = gap_db(full, target)
+        rounds.append(
+            {
+                "fit": best,
+                "tied": [f.effect for f in tied],
+                "ordered": ordered,
+                "gap": (gap_now, gap_after),
+                "check": check,
+                "delta": bic - best.bic,
+            }
+        )
+        chi2, bic, gap_now = best.chi2, best.bic, gap_after
+    noise_gap = DB * target.noise * (math.sqrt(2.0) if target.has_phase else 1.0)
+    steps = [_step(pool[r["fit"].effect], r, values, noise_gap) for r in rounds]
+    src = f"fitted by xtalk diagnose to {target.source}"
+    updated = _relabel(case, _apply(case, pool, named, values), src)
+    hold_cases = tuple(fold_cases) if named else ()
     final = compare(updated, target)
+    last = rounds[-1]["check"] if rounds else None
+    hold_quiet = last is not None and within_noise(last.chi2, last.m)
+    verdict, sentence = _verdict(
+        target, steps, within_noise(chi2_0, m), within_noise(chi2, m) and hold_quiet, split.scheme
+    )
+    return Diagnosis(
+        case,
+        target,
+        initial,
+        steps,
+        final,
+        updated,
+        ties,
+        verdict,
+        sentence,
+        _remaining(final, target, m, sum(len(pool[e].params) for e in named)),
+        chi2 / m,
+        nfev,
+        split.scheme,
+        split.why,
+        tuple(order),
+        n_fits,
+        time.perf_counter() - t_start,
+        hold_cases,
+    )
+
+
+def _relabel(original: Case, updated: Case, source: str) -> Case:
+    """Give every value the diagnosis changed the source "fitted by xtalk diagnose to FILE"."""
+    from types import MappingProxyType
+
+    from .case import Value
+
+    new = dict(updated.values)
+    for key, v in updated.values.items():
+        if v.file == "diagnose":
+            new[key] = Value(v.si, v.unit, source, "xtalk diagnose", v.given)
+    return Case(original.name, original.title, original.chain, MappingProxyType(new))
+
+
+def _step(c: cand.Candidate, r: dict, final: dict[str, float], noise_gap: float) -> Step:
+    best, check = r["fit"], r["check"]
+    params = {k: final[k] for k in c.keys}
+    g0, g1 = r["gap"]
+    h0, h1, hf = check.gap_before_db, check.gap_db, check.gap_full_db
+    # a stand-in predicts the points it did not see clearly worse than the fit that saw them: it
+    # falls short of the full fit by more than STAND_IN_FRACTION of the full fit's gain there
+    # (plus half the noise's own gap, the scatter of a prediction from half the data)
+    stand_in = None if math.isnan(h1) else bool(h1 - hf > STAND_IN_FRACTION * max(h0 - hf, 0.0) + 0.5 * noise_gap)
+    return Step(
+        c.id,
+        c.kind,
+        params,
+        {k: best.parameters[k] for k in c.keys},
+        dict(c.fixed),
+        {p.key: p.bounds for p in c.params},
+        g0,
+        g1,
+        h0,
+        h1,
+        float(r["delta"]),
+        [{"effect": f.effect, "chi2": f.chi2, "bic": f.bic, "parameters": f.parameters} for f in r["ordered"]],
+        r["tied"],
+        [p.key for p in c.params if p.at_bound(params[p.key])],
+        stand_in,
+        hf,
+        check.informative,
+    )
+
+
+def _describe(s: Step) -> str:
+    vals = ", ".join(
+        f"{k.split('.')[-1] if s.kind == 'effect' else k} = {v:.4g} {unit_of(k)}" for k, v in s.parameters.items()
+    )
+    return f"{s.effect} ({vals})"
+
+
+def _verdict(target: Target, steps: list[Step], quiet0: bool, hold_quiet: bool, scheme: str) -> tuple[str, str]:
+    """The verdict and its sentence."""
+    if not steps:
+        if quiet0:
+            return "no_discrepancy", "No discrepancy: the model explains the measurement to within its noise."
+        return "not_explained", (
+            "Not explained by any candidate: no effect or parameter deviation lowers the gap significantly."
+        )
+    gap = f"the gap falls from {steps[0].gap_before_db:.2f} to {steps[-1].gap_after_db:.2f} dB"
     if target.kind == "peaks":
-        remaining = [
+        return "partly_explained", (
+            f"Consistent with {', '.join(_describe(s) for s in steps)}; {gap} (amplitude), but a peak table "
+            "leaves no data to validate it (its noise is an assumption): measure the FRF to confirm."
+        )
+    good = [s for s in steps if s.validated]
+    weak = [s for s in steps if not s.validated]
+    why = "; ".join(
+        f"{s.effect} is a stand-in (held-out gap {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB)"
+        if s.stand_in
+        else f"{s.effect} sits at a bound of its range"
+        for s in weak
+    )
+    hold = f"held-out gap ({scheme}) {steps[-1].holdout_gap_db:.2f} dB"
+    if not good:
+        return "not_explained", (
+            f"Not explained by any candidate; the closest stand-ins are {', '.join(_describe(s) for s in steps)} "
+            f"({why})."
+        )
+    if not weak and hold_quiet:
+        return "explained", (
+            f"Explained by {', '.join(_describe(s) for s in good)}: {gap} and the held-out data are predicted to "
+            f"within their noise ({hold})."
+        )
+    rest = f"; {why}" if why else f"; the {hold} is still above the noise"
+    return "partly_explained", (f"Partly explained by {', '.join(_describe(s) for s in good)}: {gap}{rest}.")
+
+
+def _remaining(final: list[ChannelGap], target: Target, m: int, k_all: int) -> list[str]:
+    if target.kind == "peaks":
+        out = [
             f"{g.channel}: peak {p['measured_hz']:.1f} Hz measured vs {p['model_hz']:.1f} Hz model, "
             f"amplitude model/measured {p['amplitude_ratio']:.2f}"
-            + (" (within the table's resolution)" if g.kind == "none" else f" ({g.kind} remains)")
+            + (" (within the table's assumed resolution)" if g.kind == "none" else f" ({g.kind} remains)")
             for g in final
             for p in g.peaks
         ]
-        k_all = sum(len(fx.LIBRARY[e].fitted) for e in named)
-        remaining.append(
+        out.append(
             f"a peak table gives {m} numbers; {k_all} fitted parameter(s) leave {m - k_all} to check "
             "them, so only a full FRF can confirm the explanation"
         )
-    else:
-        remaining = [
-            f"{g.channel}: {g.kind}, {g.gap_db:.2f} dB RMS in {g.band_hz[0]:.0f}-{g.band_hz[1]:.0f} Hz"
-            for g in final
-            if g.kind != "none"
-        ]
-    explained = current_chi2 / m < 1.0 + 5.0 * math.sqrt(2.0 / m)
-    if not steps:
-        verdict = (
-            "no significant discrepancy: the model explains the measurement to within its noise"
-            if explained
-            else "no effect in the library explains the discrepancy significantly; it remains unexplained"
-        )
-    else:
-        verdict = (
-            f"named {', '.join(named)}; gap {steps[0].gap_before_db:.2f} dB -> {steps[-1].gap_after_db:.2f} dB RMS; "
-            + (
-                "the data are now explained to within their noise"
-                if explained
-                else "a discrepancy remains that no further effect explains significantly"
-            )
-        )
-    return Diagnosis(case, target, initial, steps, final, updated, ties, verdict, remaining, current_chi2 / m, nfev)
-
-
-# --- show ------------------------------------------------------------------------------------
-
-
-def updated_case_text(result: Diagnosis, original_path: str, out_path: Path) -> str:
-    """TOML of a case that ``extends`` the original and adds the named effects at fitted values."""
-    rel = Path(os.path.relpath(Path(original_path).resolve(), out_path.parent.resolve())).as_posix()
-
-    def q(text: str) -> str:  # a TOML basic string: JSON's escapes are valid TOML escapes
-        return json.dumps(text, ensure_ascii=False)
-
-    named = ", ".join(result.named) or "no effect"
-    lines = [
-        f"title = {q(result.case.title + ' + ' + named + ' (xtalk diagnose)')}",
-        f"description = {q('Fitted by xtalk diagnose to ' + result.target.source + '.')}",
-        f"extends = {q(rel)}",
-        "",
-    ]
-    for eid in result.named:
-        lines.append(f"[effects.{eid}]")
-        for name, p in fx.LIBRARY[eid].params.items():
-            key = f"effects.{eid}.{name}"
-            value = result.updated.values[key].si if key in result.updated.values else p.default
-            src = f"fitted by xtalk diagnose to {result.target.source}" if p.fit else "effect default (not fitted)"
-            lines.append(f"{name} = {{ value = {value:.8g}, unit = {q(p.unit)}, source = {q(src)} }}")
-        lines.append("")
-    return "\n".join(lines)
-
-
-def summary(result: Diagnosis, updated_path: str | None = None) -> dict:
-    """The ``--json`` contract of ``xtalk diagnose``."""
-    return {
-        "case": result.case.name,
-        "measured": result.target.source,
-        "named": result.named,
-        "steps": [
-            {
-                "effect": s.effect,
-                "parameters": s.parameters,
-                "gap_before_db": s.gap_before_db,
-                "gap_after_db": s.gap_after_db,
-                "delta_bic": s.delta_bic,
-                "ambiguous_with": s.ambiguous,
-            }
-            for s in result.steps
-        ],
-        "gap_before_db": result.gap_before_db,
-        "gap_after_db": result.gap_after_db,
-        "gap_before_hz": gap_hz(result.case, result.target),
-        "gap_after_hz": gap_hz(result.updated, result.target),
-        "ambiguous": result.ambiguous,
-        "updated_case": updated_path,
-        "verdict": result.verdict,
-        "remaining": result.remaining,
-        "noise_estimate": result.target.noise,
-        "chi2_per_point": result.chi2_per_point,
-        "model_evaluations": result.nfev,
-        "initial": [
-            {"channel": g.channel, "gap_db": g.gap_db, "band_hz": list(g.band_hz), "kind": g.kind, "peaks": g.peaks}
-            for g in result.initial
-        ],
-    }
-
-
-@dataclass(frozen=True)
-class Overlay:
-    """Measured, original and updated responses on common axes, for overlay figures.
-
-    Attributes
-    ----------
-    channels : tuple of (str, str)
-        (output, input) per channel.
-    omega : numpy.ndarray
-        Frequencies [rad/s] (the measurement's, or the case's grid for a peak table).
-    measured : numpy.ndarray or None
-        Measured FRF (n_omega, n_channels) [output unit / V]; None for a peak table.
-    original, updated : numpy.ndarray
-        Model FRF before and after the named effects (n_omega, n_channels) [output unit / V].
-    peak_freq_hz, peak_accel : numpy.ndarray
-        Measured peaks for a peak table [Hz, m/s^2] (empty for an FRF).
-    drive : float
-        Drive level to scale FRFs to accelerations for a peak table [V] (1 for an FRF).
-    """
-
-    channels: tuple[tuple[str, str], ...]
-    omega: np.ndarray
-    measured: np.ndarray | None
-    original: np.ndarray
-    updated: np.ndarray
-    peak_freq_hz: np.ndarray
-    peak_accel: np.ndarray
-    drive: float
-
-
-def overlay(result: Diagnosis) -> Overlay:
-    """Responses of the original and updated model next to the measurement."""
-    from .frequency import grid
-
-    t = result.target
-    if t.kind == "frf":
-        return Overlay(
-            t.channels,
-            t.omega,
-            t.response,
-            model_response(result.case, t),
-            model_response(result.updated, t),
-            t.peak_freq_hz,
-            t.peak_accel,
-            1.0,
-        )
-    w = grid(result.case)
-    probe = Target(
-        "frf",
-        t.channels,
-        w,
-        np.ones((w.size, len(t.channels))),
-        False,
-        np.ones((w.size, len(t.channels))),
-        t.peak_freq_hz,
-        t.peak_accel,
-        t.drive,
-        t.source,
-        t.noise,
-    )
-    return Overlay(
-        t.channels,
-        w,
-        None,
-        model_response(result.case, probe),
-        model_response(result.updated, probe),
-        t.peak_freq_hz,
-        t.peak_accel,
-        t.drive,
-    )
+        return out
+    return [f"{g.channel}: {g.kind}, {g.gap_db:.2f} dB in {format_band(g.band_hz)}" for g in final if g.kind != "none"]

@@ -22,7 +22,9 @@ CSV layout
 
 - Leading comment lines ``# key: value``. ``units`` is required: either one unit for every channel
   or a comma-separated list with one unit per channel, in the order the channels first appear in
-  the header. ``source`` is optional (default: the file's path). Other keys are kept out of the
+  the header. ``source`` is optional (default: the file's path); ``averages`` (optional, a whole
+  number) is the number of averages of an H1 estimate, which with the coherence sets the noise
+  the diagnosis assumes. Other keys are kept out of the
   data and ignored; lines starting with ``#`` later in the file and blank lines are skipped.
 - Then one header row: ``freq_hz`` [Hz] first, then per channel ``<output>/<input>:<part>``, where
   the parts are either ``re`` and ``im``, or ``mag`` and ``phase_deg`` [degrees], or ``mag`` alone
@@ -46,7 +48,8 @@ data on an uneven abscissa (ASCII) or in binary 58b. Channel names travel in the
 record 9 (ordinate numerator) axis label = output name, units label = its unit (``m/s^2``, ``A``,
 ``N``, ``m``); record 10 (ordinate denominator) axis label = input name, units label ``V``; record
 8 abscissa units label ``Hz`` (specific data type 18, frequency). ID line 1 repeats
-``<output>/<input>``, ID line 2 the source. Response/reference node and direction are written for
+``<output>/<input>``, ID line 2 the source, ID line 4 ``averages N`` when known (UFF 58 has no
+field for it; any ID line 3-5 reading ``averages N`` is accepted). Response/reference node and direction are written for
 other software (node = 1 + index in :data:`OUTPUTS` / 101 + index in :data:`INPUTS`, direction +1
 for horizontal ``_h`` signals, +3 for the others) and ignored on reading. Coherence, where present,
 is a data-set 58 of function type 6 (coherence) with the same labels and real data. The ASCII
@@ -64,6 +67,7 @@ import contextlib
 import csv
 import math
 import os
+import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -142,6 +146,9 @@ class Measurement:
         Where the data came from: the file, or ``"synthetic: <case> ..."``.
     units : tuple of str
         Canonical unit of each channel, e.g. ``"(m/s^2)/V"``.
+    averages : int or None
+        Number of averages of an H1 estimate (with its coherence, it sets the noise of every
+        point: ``xtalk.discrepancy``), or None when unknown [1].
 
     """
 
@@ -152,6 +159,7 @@ class Measurement:
     coherence: np.ndarray | None
     source: str
     units: tuple[str, ...]
+    averages: int | None = None
 
     def __post_init__(self) -> None:
         n, m = np.shape(self.omega)[0], len(self.channels)
@@ -374,7 +382,13 @@ def read_csv(path: str | Path) -> Measurement:
                 )
             coherence[:, j] = c
     source = meta["source"][1] if "source" in meta and meta["source"][1] else str(path)
-    return Measurement(2 * np.pi * data[:, 0], channels, response, has_phase, coherence, source, units)
+    averages = None
+    if "averages" in meta:
+        line, text = meta["averages"]
+        if not text.isdigit() or int(text) < 1:
+            raise InputError(f"{path}: line {line}: averages {text[:40]!r}; expected a whole number >= 1.")
+        averages = int(text)
+    return Measurement(2 * np.pi * data[:, 0], channels, response, has_phase, coherence, source, units, averages)
 
 
 def _csv_units(path: Path, meta: dict[str, tuple[int, str]], channels: tuple) -> tuple[str, ...]:
@@ -454,7 +468,9 @@ def write_csv(m: Measurement, path: str | Path, form: str = "reim") -> Path:
         cols += [values[p] for p in parts]
     table = np.column_stack(cols)
     units = m.units[0] if len(set(m.units)) == 1 else ", ".join(m.units)
-    text = [f"# units: {units}", f"# source: {m.source}", ",".join(header)]
+    text = [f"# units: {units}", f"# source: {m.source}"]
+    text += [f"# averages: {m.averages}"] if m.averages is not None else []
+    text += [",".join(header)]
     text += [",".join(f"{v:.17g}" for v in row) for row in table]
 
     def write(tmp: Path) -> None:
@@ -571,6 +587,11 @@ def read_uff(path: str | Path) -> Measurement:
         response = [np.abs(r).astype(complex) for r in response]
     src = str(frfs[channels[0]][1].get("id2", "")).strip()
     source = src if src and src != "NONE" else str(path)
+    averages = None
+    for k in ("id3", "id4", "id5"):  # UFF 58 has no field for it; xtalk writes "averages N" into ID line 4
+        match = re.search(r"\baverages\s*[:=]?\s*(\d+)", str(frfs[channels[0]][1].get(k, "")), re.IGNORECASE)
+        if match and int(match.group(1)) >= 1:
+            averages = int(match.group(1))
     return Measurement(
         2 * np.pi * freq,
         channels,
@@ -579,6 +600,7 @@ def read_uff(path: str | Path) -> Measurement:
         np.column_stack(coherence) if cohs else None,
         source,
         tuple(units),
+        averages,
     )
 
 
@@ -596,6 +618,7 @@ def _uff_set(m: Measurement, j: int, func_type: int, data: np.ndarray, binary: b
         id1=f"{out}/{inp}",
         id2=m.source[:80],
         id3="written by xtalk",
+        id4=f"averages {m.averages}" if m.averages is not None else "NONE",
         func_type=func_type,
         rsp_node=1 + OUTPUTS.index(out),
         rsp_dir=1 if out in _HORIZONTAL else 3,

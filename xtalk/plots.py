@@ -184,25 +184,78 @@ def modes_figure(plant: Plant, modes: list[Mode], deflections: dict[str, np.ndar
 
 
 def diagnosis_figure(data, title: str) -> Figure:
-    """Measured, original and updated model per channel (``xtalk.diagnose.Overlay``)."""
+    """Measured, original and updated model per channel, magnitude and phase (``xtalk.diagnose.Overlay``).
+
+    The measurement is drawn last (on top) as markers; where the diagnosis held data out, the
+    held-out prediction (each point from the fit that did not see it) is drawn dotted.
+    """
     n = len(data.channels)
-    fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 4.2), squeeze=False)
+    phase = data.measured is not None
+    fig, axes = plt.subplots(
+        2 if phase else 1, n, figsize=(4.8 * n, 6.4 if phase else 4.2), squeeze=False, sharex="col"
+    )
     f = data.omega / (2 * np.pi)
+    every = max(1, f.size // 120)  # markers thin enough to see the curves beneath
     for k, (o, i) in enumerate(data.channels):
         ax = axes[0, k]
         scale = data.drive
+        ax.semilogy(f, np.abs(data.original[:, k]) * scale, "C0--", lw=1.2, label="original model", zorder=2)
+        ax.semilogy(f, np.abs(data.updated[:, k]) * scale, "C3", lw=1.4, label="updated model", zorder=3)
+        if data.predicted is not None:
+            ax.semilogy(
+                f,
+                np.abs(data.predicted[:, k]),
+                "C2:",
+                lw=1.6,
+                label=f"held-out prediction ({data.holdout_scheme})",
+                zorder=4,
+            )
         if data.measured is not None:
-            ax.semilogy(f, np.abs(data.measured[:, k]) * scale, color="k", lw=1, label="measured")
+            ax.semilogy(
+                f[::every],
+                np.abs(data.measured[::every, k]),
+                "o",
+                color="k",
+                ms=2.5,
+                mfc="none",
+                mew=0.7,
+                label="measured",
+                zorder=5,
+            )
         else:
-            ax.plot(data.peak_freq_hz[k], data.peak_accel[k], "k^", ms=10, mfc="none", label="measured peak")
-        ax.semilogy(f, np.abs(data.original[:, k]) * scale, "C0--", label="original model")
-        ax.semilogy(f, np.abs(data.updated[:, k]) * scale, "C3", label="updated model")
+            ax.plot(data.peak_freq_hz[k], data.peak_accel[k], "k^", ms=10, mfc="none", label="measured peak", zorder=5)
         unit = "m/s²" if data.measured is None else "(m/s²)/V"
         ax.set_ylabel(f"|{o}| [{unit}]")
-        ax.set_xlabel("frequency [Hz]")
         ax.set_title(f"{o} / {i}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
+        if phase:
+            axp = axes[1, k]
+            for h, style, label, z in (
+                (data.original[:, k], "C0--", "original", 2),
+                (data.updated[:, k], "C3", "updated", 3),
+            ):
+                axp.plot(f, np.degrees(np.angle(h)), style, lw=1.2, label=label, zorder=z)
+            if data.predicted is not None:
+                axp.plot(f, np.degrees(np.angle(data.predicted[:, k])), "C2:", lw=1.6, zorder=4)
+            if data.has_phase:
+                axp.plot(
+                    f[::every],
+                    np.degrees(np.angle(data.measured[::every, k])),
+                    "o",
+                    color="k",
+                    ms=2.5,
+                    mfc="none",
+                    mew=0.7,
+                    zorder=5,
+                )
+            else:
+                axp.text(0.5, 0.5, "phase not measured", transform=axp.transAxes, ha="center", fontsize=8)
+            axp.set_ylabel("phase [deg]")
+            axp.set_ylim(-185, 185)
+            axp.set_yticks([-180, -90, 0, 90, 180])
+            axp.grid(True, alpha=0.3)
+        axes[-1, k].set_xlabel("frequency [Hz]")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig

@@ -401,28 +401,26 @@ def validity_section(inp: Inputs) -> Section:
     )
 
 
-def _diagnosis_blocks(case: Case, target) -> tuple[Block, ...]:
+def _diagnosis_blocks(case: Case, target, candidates: str = "all") -> tuple[Block, ...]:
     """Steps, gaps, ties, what remains, and the overlay of one diagnosis."""
     from . import diagnose
 
-    r = diagnose.diagnose(case, target)
+    r = diagnose.diagnose(case, target, candidates)
     rows = tuple(
         (
             str(k),
             s.effect,
-            "; ".join(f"{key.split('.', 1)[1]} = {_g(v)}" for key, v in s.parameters.items()),
+            "; ".join(f"{key.removeprefix('effects.')} = {_g(v)}" for key, v in s.parameters.items()),
             f"{s.gap_before_db:.2f}",
             f"{s.gap_after_db:.2f}",
             f"{s.delta_bic:.1f}",
         )
         for k, s in enumerate(r.steps, 1)
     )
-    comparison = tuple(
-        (g.channel, f"{g.gap_db:.2f}", f"{g.band_hz[0]:.0f}-{g.band_hz[1]:.0f}", g.kind) for g in r.initial
-    )
+    comparison = tuple((g.channel, f"{g.gap_db:.2f}", diagnose.format_band(g.band_hz), g.kind) for g in r.initial)
     blocks: list[Block] = [
-        Text(f"Diagnosis of case {case.name} against {target.source}: {r.verdict}."),
-        Table(("channel", "gap [dB RMS]", "band [Hz]", "kind"), comparison, "Comparison before any effect"),
+        Text(f"Diagnosis of case {case.name} against {target.source}: {r.verdict}. {r.verdict_text}"),
+        Table(("channel", "gap [dB]", "band", "kind"), comparison, "Comparison before any effect"),
     ]
     if rows:
         blocks.append(
@@ -547,7 +545,9 @@ def actual_table_section(inp: Inputs) -> Section:
     measured = [r for r in paper.peak_table() if not r.case]
     rows = tuple((r.row, r.channel, f"{r.freq_hz:g}", f"{r.accel_mps2:g}") for r in measured)
     target = diagnose.target_from_peaks(measured, str(paper.TABLES_FILE.name))
-    blocks = _diagnosis_blocks(inp.cases.get("basic", inp.case), target)
+    # the library's effects only: the paper's suspects are effects, and four numbers cannot tell the
+    # case's ~25 assumed values apart (any that lowers the pitch mode fits them)
+    blocks = _diagnosis_blocks(inp.cases.get("basic", inp.case), target, "effects")
     return Section(
         'The "actual table" (experiment)',
         (
@@ -556,7 +556,10 @@ def actual_table_section(inp: Inputs) -> Section:
                 "model's 60 Hz). It is not used in the calibration."
             ),
             Table(("row", "channel", "peak [Hz]", "peak [m/s²]"), rows),
-            Text("Diagnosed from the basic case by xtalk diagnose (the paper's §5.4 suspects a thicker film):"),
+            Text(
+                "Diagnosed from the basic case by xtalk diagnose --candidates effects (the paper's §5.4 suspects a "
+                "thicker film; four numbers cannot tell the case's assumed values apart):"
+            ),
             *blocks,
         ),
     )

@@ -1,0 +1,219 @@
+"""Candidate explanations of a discrepancy: library effects and deviations of the case's own values.
+
+Two sources, one form (:class:`Candidate`: dotted keys with ranges, applied through
+:meth:`xtalk.case.Case.with_values` only, so the diagnosis needs no knowledge of the model):
+
+- **effects** of :mod:`xtalk.effects`, keys ``effects.<id>.<param>`` (their search bounds are their
+  documented plausible ranges);
+- **parameter deviations**: every numeric key of the case whose source says it was assumed (source
+  text starting with "assumed") or calibrated (containing "calibrated"), named by its dotted key
+  (``"table.inertia"``). Values taken from a paper, a datasheet or xtalk's defaults are not
+  suspects; ``analysis.*``, ``drive.*`` and choice keys never are. Keys a parameter effect already
+  stands for (``geometry.force_height`` of ``force_height``, ``bearing.supply_pressure`` of
+  ``supply_pressure``) are left to the effect when effects are candidates too.
+
+The plausible range of a deviation is a factor on the case's value (:data:`DEFAULT_FACTORS`,
+±50 %), narrower or wider where the physics of the key says so (:data:`FACTORS_BY_UNIT`,
+:data:`FACTORS_BY_KEY`), or an absolute half-width for values that are zero by design
+(:data:`SPAN_BY_KEY`); keys with a zero value and no such entry are skipped (no scale to deviate
+from). Positive keys are fitted in log space, signed ones linearly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+from . import effects as fx
+from .case import Case
+from .errors import InputError
+
+__all__ = [
+    "DEFAULT_FACTORS",
+    "FACTORS_BY_KEY",
+    "FACTORS_BY_UNIT",
+    "SPAN_BY_KEY",
+    "Candidate",
+    "FitParam",
+    "build",
+    "effect_candidate",
+    "parameter_candidate",
+    "suspect_keys",
+]
+
+#: Default plausible range of an assumed or calibrated value, as factors on it [1]: ±50 %.
+DEFAULT_FACTORS = (0.5, 1.5)
+#: Ranges by canonical unit [1]. Damping of rubber mounts and oil films is known to within a
+#: factor of a few at best (loss factors 0.05-0.5), so 0.2-5x rather than ±50 %.
+FACTORS_BY_UNIT: dict[str, tuple[float, float]] = {"N*s/m": (0.2, 5.0)}
+#: Ranges by key [1]. The capillary conductance goes as r_c^4: ±20 % in r_c already spans a factor
+#: 0.4-2.1 in the restrictor ratio beta, the whole plausible spread of a drilled capillary.
+FACTORS_BY_KEY: dict[str, tuple[float, float]] = {"bearing.capillary_radius": (0.8, 1.2)}
+#: Absolute half-widths for keys that are zero by design [unit of the key]: the base bearing sits
+#: under the mass centre to within about a fifth of the base-pad half span (~0.1 m): ±20 mm.
+SPAN_BY_KEY: dict[str, float] = {"geometry.base_pad_offset": 0.02}
+#: Key prefixes that are never suspects: the analysis set-up and the drive are the user's choice.
+EXCLUDED_PREFIXES = ("analysis.", "drive.", "effects.")
+
+
+@dataclass(frozen=True)
+class FitParam:
+    """One fitted value of a candidate.
+
+    Attributes
+    ----------
+    key : str
+        Dotted case key the value is written to.
+    unit : str
+        Canonical unit of the key.
+    bounds : tuple of float
+        Search range, also the plausible range [unit].
+    log : bool
+        Fitted in log space (positive quantities).
+    start : float
+        Value at which the candidate changes nothing (or the effect's default) [unit].
+    """
+
+    key: str
+    unit: str
+    bounds: tuple[float, float]
+    log: bool
+    start: float
+
+    def at_bound(self, value: float, rel: float = 0.01) -> bool:
+        """Whether a value lies within ``rel`` of the range width of either bound."""
+        t = math.log if self.log else (lambda x: x)
+        lo, hi = t(self.bounds[0]), t(self.bounds[1])
+        x = t(max(value, 1e-300)) if self.log else value
+        return min(abs(x - lo), abs(hi - x)) <= rel * (hi - lo)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate explanation.
+
+    Attributes
+    ----------
+    id : str
+        Effect id, or the dotted key of a parameter deviation.
+    kind : str
+        ``effect`` or ``parameter``.
+    params : tuple of FitParam
+        The fitted values.
+    fixed : Mapping[str, float]
+        Values set but not fitted (an effect's other parameters) [SI].
+    title : str
+        One-line description.
+    ties : Mapping[str, str]
+        Candidates it is known to be indistinguishable from, with what separates them.
+    """
+
+    id: str
+    kind: str
+    params: tuple[FitParam, ...]
+    fixed: Mapping[str, float] = field(default_factory=dict)
+    title: str = ""
+    ties: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """Dotted keys of the fitted values."""
+        return tuple(p.key for p in self.params)
+
+
+def effect_candidate(case: Case, eid: str) -> Candidate:
+    """An effect of the library as a candidate (fitted parameters from its current or neutral values)."""
+    effect = fx.LIBRARY[eid]
+    neutral = effect.neutral(case)
+    params, fixed = [], {}
+    for name, p in effect.params.items():
+        key = f"effects.{eid}.{name}"
+        value = float(case.values[key].si) if key in case.values else float(neutral[name])
+        if p.fit:
+            params.append(FitParam(key, p.unit, p.bounds, p.log, value))
+        else:
+            fixed[key] = value
+    return Candidate(eid, "effect", tuple(params), fixed, effect.title, dict(effect.ties))
+
+
+def suspect_keys(case: Case) -> list[str]:
+    """Numeric case keys whose source says assumed or calibrated, in schema order."""
+    out = []
+    for key, v in case.values.items():
+        if key.startswith(EXCLUDED_PREFIXES) or isinstance(v.si, str):
+            continue
+        src = v.source.strip().lower()
+        if src.startswith("assumed") or "calibrated" in src:
+            out.append(key)
+    return out
+
+
+def parameter_candidate(case: Case, key: str) -> Candidate | None:
+    """A deviation of one case value within its plausible range; None for a zero value without a span."""
+    from .case import SCHEMA
+
+    value = float(case[key])
+    spec = SCHEMA[key]
+    title = f"{spec.doc} differs from the case value ({value:.4g} {spec.unit}; {case.values[key].source})"
+    if key in SPAN_BY_KEY:
+        span = SPAN_BY_KEY[key]
+        bounds = (value - span, value + span)
+    elif value == 0.0:
+        return None
+    else:
+        lo, hi = FACTORS_BY_KEY.get(key, FACTORS_BY_UNIT.get(spec.unit, DEFAULT_FACTORS))
+        bounds = (min(lo * value, hi * value), max(lo * value, hi * value))
+    # positive ranges in log space (a factor is the natural step of a mass or a stiffness)
+    return Candidate(key, "parameter", (FitParam(key, spec.unit, bounds, bounds[0] > 0, value),), {}, title)
+
+
+def _effect_keys(case: Case, eid: str) -> set[str]:
+    """Case keys a parameter effect overrides (found by calling it at its neutral values)."""
+    effect = fx.LIBRARY[eid]
+    if effect.overrides is None:
+        return set()
+    return set(effect.overrides(case, effect.neutral(case)))
+
+
+def build(case: Case, which: str | Sequence[str] = "all") -> list[Candidate]:
+    """The candidates of a diagnosis.
+
+    Parameters
+    ----------
+    case : Case
+        The model diagnosed (effects it already has are not candidates).
+    which : str or sequence of str
+        ``all``, ``effects`` or ``parameters``, or explicit ids (effect ids and dotted keys).
+
+    Returns
+    -------
+    list of Candidate
+        The library's effects in its order (parameter effects first), then the parameter
+        deviations: an exact tie (data that cannot tell them apart, such as squeeze-film damping and
+        a larger ``bearing.damping``) goes to the earlier one and is reported as a tie.
+    """
+    effects_on = [e for e in fx.LIBRARY if e not in case.effects]
+    if isinstance(which, str):
+        if which not in ("all", "effects", "parameters"):
+            raise InputError(f"--candidates {which!r}: expected effects, parameters or all.")
+        eids = effects_on if which in ("all", "effects") else []
+        keys = suspect_keys(case) if which in ("all", "parameters") else []
+    else:
+        ids = list(which)
+        unknown = [i for i in ids if i not in fx.LIBRARY and i not in case.values]
+        if unknown:
+            raise InputError(
+                f"--effects: unknown candidate(s) {unknown}; expected effect ids from {sorted(fx.LIBRARY)} "
+                "or dotted case keys such as table.mass."
+            )
+        eids = [i for i in ids if i in fx.LIBRARY]
+        keys = [i for i in ids if i not in fx.LIBRARY]
+        bad = [k for k in keys if k.startswith(EXCLUDED_PREFIXES) or isinstance(case.values[k].si, str)]
+        if bad:
+            raise InputError(
+                f"--effects: {bad} cannot be fitted; expected numeric keys outside analysis.* and drive.*."
+            )
+    covered = set().union(*(_effect_keys(case, e) for e in eids)) if eids else set()
+    params = [c for k in keys if k not in covered and (c := parameter_candidate(case, k)) is not None]
+    return [effect_candidate(case, e) for e in eids] + params

@@ -1,0 +1,350 @@
+"""Fitting candidates to a target, ranking them, and validating them on held-out data.
+
+- :func:`fit`: bounded least squares on the noise-weighted residual of
+  :func:`xtalk.discrepancy.residual`, jointly over candidates, several starts for the newest one;
+- :func:`rank`: the Bayesian information criterion ``BIC = chi^2 + k ln(M)`` orders fits; a fit is
+  significant when it lowers the BIC by more than :data:`SIGNIFICANT_BIC`, and candidates within
+  :data:`TIE_BIC` of the best are ties;
+- :func:`folds` and :func:`holdout`: two-fold cross-validation. The split is the most informative
+  one the data allow. **Alternate sensors under every drive** when each input has two or more
+  channels: both folds see every input, so what one drive excites (the pitch mode under horizontal
+  drive) is fitted in both, and each fold must predict sensors it did not see, which a stand-in that
+  bends some curves into shape seldom does. **By input** with one sensor per drive (the horizontal-
+  drive fit predicts the vertical-drive FRFs: a wrong mass or stiffness acts on both, an effect of
+  one axis does not). **Alternate channels** with one input; **interleaved bands** with one channel
+  (eight blocks, alternate ones held out: every resonance region partly fitted, partly predicted).
+  Each point is predicted by the fit that did not see it. Only folds whose training part shows the
+  step significantly count (:class:`Validation`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .candidates import Candidate
+from .case import Case
+from .discrepancy import DB, Target, n_residuals, residual
+from .errors import InputError
+
+__all__ = [
+    "EXACT_TIE_BIC",
+    "SIGNIFICANT_BIC",
+    "STARTS_PER_PARAM",
+    "TIE_BIC",
+    "Fit",
+    "Holdout",
+    "Validation",
+    "fit",
+    "folds",
+    "holdout",
+    "rank",
+]
+
+#: BIC improvement a candidate must bring to be added ("very strong" on the Kass-Raftery scale) [1].
+SIGNIFICANT_BIC = 10.0
+#: Candidates whose BIC lies within this of the best are reported as ties [1].
+TIE_BIC = 10.0
+#: BIC differences below this are no evidence at all: such ties go to the earlier candidate [1].
+EXACT_TIE_BIC = 0.1
+#: Local starts per fitted parameter of the newest candidate (plus the neutral start) [1].
+STARTS_PER_PARAM = 4
+#: chi^2 by which a spread start must beat the neutral start to be taken [1].
+START_MARGIN_CHI2 = 1.0
+#: Fewest points per channel for a hold-out by interleaved bands [1].
+MIN_BAND_HOLDOUT_POINTS = 16
+#: Blocks of the interleaved-band split [1].
+HOLDOUT_BLOCKS = 8
+
+
+@dataclass(frozen=True)
+class Fit:
+    """Candidates fitted jointly on top of a case.
+
+    Attributes
+    ----------
+    effect : str
+        Id of the newest candidate (the one being tried).
+    parameters : dict
+        Fitted values of every candidate in the fit, by dotted key [SI].
+    chi2 : float
+        Sum of squared normalised residuals [1].
+    bic : float
+        chi2 + k ln(M) [1].
+    k : int
+        Number of fitted parameters [1].
+    nfev : int
+        Model evaluations spent [1].
+    """
+
+    effect: str
+    parameters: dict[str, float]
+    chi2: float
+    bic: float
+    k: int
+    nfev: int
+
+
+def fit(
+    case: Case,
+    target: Target,
+    cands: Sequence[Candidate],
+    base: dict[str, float] | None = None,
+    starts: bool = True,
+    also: dict[str, float] | None = None,
+) -> Fit:
+    """Fit the candidates jointly on top of ``case`` (bounded, multi-start).
+
+    ``base`` gives starting values for candidates already named (from the previous step); with
+    ``starts`` the newest candidate's parameters are also started across their range (a mode can be
+    matched by more than one frequency); ``also`` is one more start (values by key).
+    """
+    from scipy.optimize import least_squares
+
+    params = [p for c in cands for p in c.params]
+    fixed = {k: v for c in cands for k, v in c.fixed.items()}
+    keys = [p.key for p in params]
+    lo = np.array([math.log(p.bounds[0]) if p.log else p.bounds[0] for p in params])
+    hi = np.array([math.log(p.bounds[1]) if p.log else p.bounds[1] for p in params])
+
+    def to_u(p, x: float) -> float:
+        return math.log(x) if p.log else x
+
+    start = np.array([to_u(p, (base or {}).get(p.key, p.start)) for p in params])
+    start = np.clip(start, lo, hi)
+    m = n_residuals(target)
+    counter = {"n": 0}
+
+    def values(u: np.ndarray) -> dict[str, float]:
+        return {**fixed, **{k: (math.exp(x) if p.log else float(x)) for k, p, x in zip(keys, params, u, strict=True)}}
+
+    def res(u: np.ndarray) -> np.ndarray:
+        counter["n"] += 1
+        try:
+            r = residual(case.with_values(values(u), source="diagnose"), target)
+        except (InputError, np.linalg.LinAlgError, FloatingPointError):
+            return np.full(
+                target.weight.size * (2 if target.has_phase else 1) or m, 1e6
+            )  # a model that cannot be built
+        return r if np.all(np.isfinite(r)) else np.full(r.shape, 1e6)
+
+    new = [j for j, p in enumerate(params) if p in cands[-1].params]
+    tries = [start]
+    if also:
+        tries.append(np.clip(np.array([to_u(p, also.get(p.key, p.start)) for p in params]), lo, hi))
+    if starts:
+        for j in new:
+            for q in np.linspace(0.1, 0.9, STARTS_PER_PARAM):
+                s = start.copy()
+                s[j] = lo[j] + q * (hi[j] - lo[j])
+                tries.append(s)
+    scored = sorted(((float(np.sum(res(s) ** 2)), i) for i, s in enumerate(tries)))
+    # the neutral start always, and the best other one; the other wins only by a real margin, so a
+    # parameter the data do not determine stays where it changes nothing instead of at a random start
+    best = least_squares(res, tries[0], bounds=(lo - 1e-12, hi + 1e-12), x_scale="jac", max_nfev=60, diff_step=1e-5)
+    other = next((i for _, i in scored if i != 0), None)
+    if other is not None:
+        sol = least_squares(
+            res, tries[other], bounds=(lo - 1e-12, hi + 1e-12), x_scale="jac", max_nfev=60, diff_step=1e-5
+        )
+        if 2 * sol.cost < 2 * best.cost - START_MARGIN_CHI2:
+            best = sol
+    chi2 = float(2 * best.cost)
+    fitted = {k: v for k, v in values(best.x).items() if k in keys}
+    return Fit(cands[-1].id, fitted, chi2, chi2 + len(keys) * math.log(max(m, 1)), len(keys), counter["n"])
+
+
+def rank(fits: Sequence[Fit], current_bic: float, order: Sequence[str]) -> tuple[Fit | None, list[Fit], list[Fit]]:
+    """Order fits by BIC; pick the significant best and its ties.
+
+    Parameters
+    ----------
+    fits : sequence of Fit
+        One fit per candidate tried this round.
+    current_bic : float
+        BIC of the model without any of them [1].
+    order : sequence of str
+        Candidate ids in preference order; an exact tie (within :data:`EXACT_TIE_BIC`) goes to
+        the earlier one.
+
+    Returns
+    -------
+    best : Fit or None
+        The winner, or None when no candidate lowers the BIC by more than :data:`SIGNIFICANT_BIC`.
+    tied : list of Fit
+        Significant candidates within :data:`TIE_BIC` of the winner.
+    ordered : list of Fit
+        All fits, winner first, then by BIC.
+    """
+    if not fits:
+        return None, [], []
+    pos = {c: n for n, c in enumerate(order)}
+    ordered = sorted(fits, key=lambda f: (f.bic, pos.get(f.effect, len(pos))))
+    near = [f for f in ordered if f.bic - ordered[0].bic <= EXACT_TIE_BIC]
+    best = min(near, key=lambda f: pos.get(f.effect, len(pos)))
+    ordered.remove(best)
+    ordered.insert(0, best)
+    if current_bic - best.bic <= SIGNIFICANT_BIC:
+        return None, [], ordered
+    tied = [f for f in ordered[1:] if f.bic - best.bic < TIE_BIC and current_bic - f.bic > SIGNIFICANT_BIC]
+    return best, tied, ordered
+
+
+@dataclass(frozen=True)
+class Holdout:
+    """The two-fold split of a target.
+
+    Attributes
+    ----------
+    scheme : str
+        ``inputs``, ``channels``, ``bands`` or ``none``.
+    why : str
+        Why this split (or why none).
+    masks : tuple of numpy.ndarray
+        Boolean (n_omega, n_channels) per fold: the points held out in that fold.
+    """
+
+    scheme: str
+    why: str
+    masks: tuple[np.ndarray, ...]
+
+
+def folds(target: Target) -> Holdout:
+    """Choose the hold-out split of a target (module docstring)."""
+    if target.kind == "peaks":
+        return Holdout("none", "a peak table has too few numbers to hold any out", ())
+    n, m = target.weight.shape
+    inputs = list(dict.fromkeys(i for _, i in target.channels))
+    per_input = {i: [k for k, (_, ii) in enumerate(target.channels) if ii == i] for i in inputs}
+    if m >= 2 and all(len(ks) >= 2 for ks in per_input.values()):
+        col = np.zeros(m, dtype=int)
+        for ks in per_input.values():
+            for n_k, k in enumerate(ks):
+                col[k] = n_k % 2
+        why = (
+            "alternate sensors held out under every drive: each fold sees every input, so whatever one drive "
+            "excites is fitted in both, and each must predict sensors it did not see"
+        )
+        return Holdout("channels", why, tuple(np.broadcast_to(col == j, (n, m)).copy() for j in (0, 1)))
+    if len(inputs) >= 2:
+        col = np.array([inputs.index(i) % 2 for _, i in target.channels])
+        why = (
+            f"one sensor per drive: the fit on {inputs[0]}'s FRFs predicts {inputs[1]}'s and the other way round "
+            "(a stand-in seldom gets the other drive right; a wrong value of the machine acts on both)"
+        )
+        masks = tuple(np.broadcast_to(col == j, (n, m)).copy() for j in (0, 1))
+        return Holdout("inputs", why, masks)
+    if n >= MIN_BAND_HOLDOUT_POINTS:
+        block = (np.arange(n) * HOLDOUT_BLOCKS // n) % 2
+        why = f"one channel: {HOLDOUT_BLOCKS} interleaved frequency blocks, alternate ones held out"
+        return Holdout("bands", why, tuple(np.broadcast_to((block == j)[:, None], (n, m)).copy() for j in (0, 1)))
+    return Holdout("none", f"one channel of {n} points: too few to hold any out", ())
+
+
+@dataclass(frozen=True)
+class Validation:
+    """One step checked on held-out data (module docstring).
+
+    Only *informative* folds count: those whose training part alone shows the step significantly
+    (its chi^2 falls by more than SIGNIFICANT_BIC plus the BIC penalty). A fold whose training
+    part does not see the discrepancy (vertical drive data cannot see a pitch inertia) can neither
+    confirm nor refute the step.
+
+    Attributes
+    ----------
+    gap_before_db, gap_db : float
+        Held-out gap of the informative folds' test points before and after the step, each point
+        predicted by the fit that did not see it [dB]; NaN when no fold is informative.
+    gap_full_db : float
+        Gap of the full-data fit on the same points [dB].
+    chi2, m : float, int
+        Held-out chi^2 after the step and its number of residuals.
+    informative : tuple of bool
+        Per fold.
+    values : list of dict
+        Fitted values per fold [SI].
+    nfev : int
+        Model evaluations spent [1].
+    """
+
+    gap_before_db: float
+    gap_db: float
+    gap_full_db: float
+    chi2: float
+    m: int
+    informative: tuple[bool, ...]
+    values: list[dict[str, float]]
+    nfev: int
+
+
+def _chi2(case: Case, target: Target) -> float:
+    return float(np.sum(residual(case, target) ** 2))
+
+
+def holdout(
+    case: Case,
+    target: Target,
+    split: Holdout,
+    cands: Sequence[Candidate],
+    make: Callable[[dict[str, float]], Case],
+    full: Case,
+    full_values: dict[str, float],
+    base: Sequence[dict[str, float]],
+    previous: Sequence[Case],
+    progress: Callable[[str], None] | None = None,
+) -> Validation:
+    """Fit the candidates on one fold, predict the other, both ways.
+
+    Parameters
+    ----------
+    case, target : Case, Target
+        The model diagnosed and the data.
+    split : Holdout
+        From :func:`folds`.
+    cands : sequence of Candidate
+        The candidates named so far, the newest last (fitted jointly).
+    make : callable
+        Values -> the case with the candidates at those values.
+    full : Case
+        The full-data fit of this step.
+    full_values : dict
+        Its fitted values (one more start of each fold fit) [SI].
+    base : sequence of dict
+        Per fold, the values fitted there in the previous step ({} before the first).
+    previous : sequence of Case
+        Per fold, the model of the previous step as fitted there (the case before the first).
+    progress : callable, optional
+        Called with a short text per fold.
+    """
+    nan = math.nan
+    if not split.masks:
+        return Validation(nan, nan, nan, nan, 0, (), [], 0)
+    k_new = len(cands[-1].params)
+    sums = np.zeros(4)  # chi2 before, after, full; sum of w^2
+    m_test, informative, values, nfev = 0, [], [], 0
+    for j, held in enumerate(split.masks):
+        train, test = target.masked(~held), target.masked(held)
+        if progress:
+            progress(f"hold-out fold {j + 1}/{len(split.masks)} ({split.scheme})")
+        prev = previous[j]
+        # the full-data values are one more start: a narrow basin found with all data is not missed
+        f = fit(case, train, cands, base[j], also=full_values)
+        nfev += f.nfev
+        values.append(f.parameters)
+        seen = _chi2(prev, train) - f.chi2 - k_new * math.log(max(n_residuals(train), 1)) > SIGNIFICANT_BIC
+        informative.append(bool(seen))
+        if seen:
+            sums += (
+                _chi2(prev, test),
+                _chi2(make(f.parameters), test),
+                _chi2(full, test),
+                float(np.sum(test.weight**2)),
+            )
+            m_test += n_residuals(test)
+    if not any(informative):
+        return Validation(nan, nan, nan, nan, 0, tuple(informative), values, nfev)
+    before, after, whole = (DB * math.sqrt(x / sums[3]) for x in sums[:3])
+    return Validation(before, after, whole, float(sums[1]), m_test, tuple(informative), values, nfev)
