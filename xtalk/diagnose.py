@@ -36,6 +36,8 @@ from .case import Case
 from .diagnosis_output import Overlay, overlay, summary, updated_case_text
 from .discrepancy import (
     DB,
+    MIN_NOISE_POINTS,
+    NOISE_FLOOR,
     PEAK_AMP_SIGMA,
     PEAK_FREQ_SIGMA_HZ,
     ChannelGap,
@@ -61,6 +63,9 @@ from .model import assemble, linearize
 __all__ = [
     "EXACT_TIE_BIC",
     "MAX_EFFECTS",
+    "MIN_NOISE_POINTS",
+    "NOISE_FLOOR",
+    "PARTLY_FRACTION",
     "PEAK_AMP_SIGMA",
     "PEAK_FREQ_SIGMA_HZ",
     "SIGNIFICANT_BIC",
@@ -96,6 +101,9 @@ MAX_EFFECTS = 4
 #: A step is a stand-in when it closes less than this fraction of its fitted gap reduction on the
 #: held-out data [1]: a real explanation predicts data it did not see about as well as it fits.
 STAND_IN_FRACTION = 0.5
+#: Fraction of the gap the named candidates must close to be called even a partial explanation [1]:
+#: a candidate that leaves most of a gap in place is at best a stand-in for what is missing.
+PARTLY_FRACTION = 0.5
 #: The four verdicts of the JSON ``verdict`` field.
 VERDICTS = ("no_discrepancy", "explained", "partly_explained", "not_explained")
 
@@ -590,6 +598,12 @@ def _verdict(target: Target, steps: list[Step], quiet0: bool, hold_quiet: bool, 
         for s in weak
     )
     hold = f"held-out gap ({scheme}) {steps[-1].holdout_gap_db:.2f} dB"
+    closed = 1.0 - steps[-1].gap_after_db / steps[0].gap_before_db
+    if good and closed < PARTLY_FRACTION:
+        return "not_explained", (
+            f"Not explained by any candidate; the closest stand-ins are {', '.join(_describe(s) for s in steps)}, "
+            f"which close only {100 * closed:.0f} % of the gap ({gap})."
+        )
     if not good:
         return "not_explained", (
             f"Not explained by any candidate; the closest stand-ins are {', '.join(_describe(s) for s in steps)} "

@@ -149,7 +149,9 @@ def estimate_noise(response: np.ndarray) -> float:
     return float(max(np.median(mad) / 0.6745 / math.sqrt(6.0), NOISE_FLOOR))
 
 
-def target_from_frf(meas: Any, noise: float | None = None, averages: int | None = None) -> Target:
+def target_from_frf(
+    meas: Any, noise: float | None = None, averages: int | None = None, where: str | None = None
+) -> Target:
     """Wrap a measured FRF (``xtalk.measurement.Measurement``) as a diagnosis target.
 
     Parameters
@@ -160,10 +162,13 @@ def target_from_frf(meas: Any, noise: float | None = None, averages: int | None 
         Relative RMS error of the complex FRF (``--noise``) [1].
     averages : int, optional
         Number of averages of the H1 estimate (``--averages``; default: the file's) [1].
+    where : str, optional
+        What to name in error messages (default: the measurement's source).
     """
+    where = where or str(meas.source)
     h = np.asarray(meas.response)
     if np.any(np.abs(h) == 0):
-        raise InputError(f"{meas.source}: the FRF has exact zeros; expected non-zero responses on every channel.")
+        raise InputError(f"{where}: the FRF has exact zeros; expected non-zero responses on every channel.")
     if noise is not None and not (math.isfinite(noise) and noise > 0):
         raise InputError(f"--noise {noise!r}: expected a positive relative noise level, e.g. 0.01 for 1 %.")
     n_avg = averages if averages is not None else getattr(meas, "averages", None)
@@ -184,7 +189,7 @@ def target_from_frf(meas: Any, noise: float | None = None, averages: int | None 
     else:
         if h.shape[0] < MIN_NOISE_POINTS:
             raise InputError(
-                f"{meas.source}: {h.shape[0]} frequency points per channel are too few to estimate the noise from "
+                f"{where}: {h.shape[0]} frequency points per channel are too few to estimate the noise from "
                 f"the data (at least {MIN_NOISE_POINTS} are needed: on a coarser grid the response's own curvature "
                 "looks like noise); expected --noise (relative RMS error, e.g. 0.01)"
                 + (
@@ -200,7 +205,7 @@ def target_from_frf(meas: Any, noise: float | None = None, averages: int | None 
             weight = np.where(coh >= 0.5, weight * np.sqrt(np.clip(coh, 0.5, 1.0)), 0.0)
             label += ", weighted by sqrt(coherence)"
     if not np.any(weight > 0):
-        raise InputError(f"{meas.source}: no point has non-zero coherence; expected a usable measurement.")
+        raise InputError(f"{where}: no point has non-zero coherence; expected a usable measurement.")
     empty = np.zeros(0)
     return Target(
         "frf",
@@ -279,7 +284,7 @@ def load_target(path: Path, row: str | None = None, noise: float | None = None, 
         if not chosen:
             raise InputError(f"--row {row!r}: no such row in {path}; expected one of {sorted({r.row for r in rows})}.")
         return target_from_peaks(chosen, str(path))
-    return target_from_frf(measurement.load(path), noise, averages)
+    return target_from_frf(measurement.load(path), noise, averages, f"--measured {path}")
 
 
 # --- model against target --------------------------------------------------------------------

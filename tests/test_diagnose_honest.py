@@ -1,0 +1,260 @@
+"""The diagnosis on what its library does not hold: parameter deviations, hold-out, verdicts, noise (issue 11).
+
+Synthetic measurements of the basic case with one of its assumed values changed (seeded 1 % noise,
+both inputs, two sensors each), a discrepancy no candidate can represent (an accelerometer-mount
+resonance built here, not in xtalk), pure noise, coarse grids, and H1 data with coherence.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from xtalk import candidates as cand
+from xtalk import case, diagnose, fitting, measurement, plots
+from xtalk.cli import main
+from xtalk.errors import InputError
+from xtalk.measurement import synthesize
+from xtalk.model import assemble, linearize
+
+SEED = 20261214
+NOISE = 0.01
+#: Small grid: 120 points over the paper's band keep each diagnosis at a few seconds.
+FREQ_HZ = np.linspace(5.0, 200.0, 120)
+#: Two sensors under each drive; a_h_center/e_v is zero by symmetry in the basic case, so the
+#: vertical drive is watched by the edge accelerometer and the coil current.
+CHANNELS = (("a_h_center", "e_h"), ("a_v_edge", "e_h"), ("a_v_edge", "e_v"), ("i_v", "e_v"))
+#: Hidden deviations (a mass, an inertia, a stiffness, a geometry value), none at its case value.
+HIDDEN = {
+    "table.mass": 30.0,  # case 26 kg
+    "table.inertia": 5.9,  # case 5 kg m^2
+    "v_armature.mount_stiffness": 1.4e6,  # case 1e6 N/m
+    "geometry.base_pad_half_span": 0.082,  # case 0.0949 m
+}
+#: Recovery tolerance of a hidden value (issue 11: within 3 %) [1].
+RECOVERY_REL = 0.03
+
+
+def _measure(c, seed=SEED, freq=FREQ_HZ, channels=CHANNELS):
+    return synthesize(linearize(assemble(c)), 2 * np.pi * freq, channels, noise=NOISE, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def basic():
+    return case.load("basic")
+
+
+@pytest.fixture(scope="module")
+def hidden_results(basic):
+    return {key: diagnose.diagnose(basic, _measure(basic.with_values({key: v}))) for key, v in HIDDEN.items()}
+
+
+@pytest.mark.parametrize("key", list(HIDDEN))
+def test_hidden_parameter_is_named_recovered_and_validated(hidden_results, key):
+    r = hidden_results[key]
+    assert r.steps, r.verdict_text
+    first = r.steps[0]
+    assert key in {first.effect, *first.ambiguous}
+    fitted = next(c["parameters"][key] for c in first.candidates if c["effect"] == key)
+    assert fitted == pytest.approx(HIDDEN[key], rel=RECOVERY_REL)
+    assert first.effect == key  # with 1 % noise on 480 points no other candidate ties
+    # validated on data the fits did not see: the held-out gap shrinks as the fitted one does
+    assert first.holdout_gap_db < 0.5 * first.holdout_gap_before_db
+    assert first.stand_in is False and first.plausible
+    assert r.verdict == "explained"
+    updated = r.updated_case
+    assert updated[key] == pytest.approx(HIDDEN[key], rel=RECOVERY_REL)
+    assert updated.values[key].source.startswith("fitted by xtalk diagnose to ")
+
+
+def test_discrepancy_outside_library_and_keys_is_not_explained(basic):
+    """An accelerometer on a compliant mount (130 Hz, 4 % damping): nothing in xtalk represents it."""
+    m = _measure(basic, seed=SEED + 5)
+    s, ws, zeta = 1j * m.omega, 2 * np.pi * 130.0, 0.04
+    mount = (ws**2 + 2 * zeta * ws * s) / (s**2 + 2 * zeta * ws * s + ws**2)
+    resp = m.response.copy()
+    for k, (o, _) in enumerate(m.channels):
+        if o == "a_v_edge":
+            resp[:, k] *= mount
+    r = diagnose.diagnose(basic, replace(m, response=resp))
+    assert r.verdict in ("not_explained", "partly_explained"), r.verdict_text
+    assert r.verdict_text.startswith(("Not explained", "Partly explained"))
+    kinds = {g.channel: g.kind for g in r.initial}
+    assert kinds["a_v_edge/e_h"] != "none" and kinds["a_h_center/e_h"] == "none"
+
+
+def test_noise_only_names_nothing_with_every_candidate(basic):
+    r = diagnose.diagnose(basic, _measure(basic, seed=SEED + 2))
+    assert r.named == [] and r.verdict == "no_discrepancy"
+    assert len(r.candidate_ids) >= 30  # 10 effects and the case's assumed/calibrated keys
+
+
+def test_candidates_come_from_the_case_sources(basic):
+    keys = cand.suspect_keys(basic)
+    assert "table.inertia" in keys and "bearing.capillary_radius" in keys  # assumed, calibrated
+    assert "bearing.h0" not in keys and "table.balance_mass" not in keys  # from the paper
+    assert not any(k.startswith(("analysis.", "drive.")) for k in keys)
+    pool = {c.id: c for c in cand.build(basic, "all")}
+    assert "geometry.force_height" not in pool  # the force_height effect stands for it
+    assert "geometry.force_height" in {c.id for c in cand.build(basic, "parameters")}
+    lo, hi = pool["table.mass"].params[0].bounds
+    assert (lo, hi) == pytest.approx((13.0, 39.0))  # default +-50 %
+    assert pool["bearing.damping"].params[0].bounds[1] == pytest.approx(5 * basic["bearing.damping"])
+    offset = pool["geometry.base_pad_offset"].params[0]
+    assert offset.bounds == pytest.approx((-0.02, 0.02)) and not offset.log
+    with pytest.raises(InputError, match="--candidates"):
+        cand.build(basic, "everything")
+
+
+# --- ranking: the BIC penalty and the tie window -------------------------------------------------
+
+
+def _f(name, chi2, k, m=400):
+    return fitting.Fit(name, {}, chi2, chi2 + k * math.log(m), k, 0)
+
+
+def test_a_parameter_that_does_not_lower_chi2_does_not_win(basic):
+    """The BIC penalty has the right sign: an extra, useless parameter loses to the fit without it."""
+    target = diagnose.as_target(_measure(basic.with_values({"table.mass": 30.0})))
+    mass = cand.parameter_candidate(basic, "table.mass")
+    # amplifier.transconductance acts only in current mode: in this voltage-driven case it changes nothing
+    useless = cand.FitParam("amplifier.transconductance", "A/V", (25.0, 75.0), True, 50.0)
+    both = cand.Candidate("mass+useless", "parameter", (*mass.params, useless))
+    f_mass, f_both = fitting.fit(basic, target, [mass]), fitting.fit(basic, target, [both])
+    assert f_both.chi2 == pytest.approx(f_mass.chi2, rel=1e-6)
+    assert f_both.bic > f_mass.bic
+    best, _, _ = fitting.rank([f_both, f_mass], f_mass.chi2 + 1e4, order=["mass+useless", "table.mass"])
+    assert best.effect == "table.mass"
+
+
+@pytest.mark.parametrize(("offset", "tied"), [(fitting.TIE_BIC - 0.05, True), (fitting.TIE_BIC + 0.05, False)])
+def test_tie_window(offset, tied):
+    best, other = _f("a", 1000.0, 1), _f("b", 1000.0 + offset, 1)
+    winner, ties, _ = fitting.rank([other, best], current_bic=2000.0, order=["a", "b"])
+    assert winner.effect == "a"
+    assert (ties == [other]) is tied
+
+
+def test_exact_tie_goes_to_the_earlier_candidate_and_insignificant_gain_to_none():
+    a, b = _f("a", 1000.0, 1), _f("b", 1000.0 - 0.5 * fitting.EXACT_TIE_BIC, 1)
+    winner, ties, _ = fitting.rank([b, a], current_bic=2000.0, order=["a", "b"])
+    assert winner.effect == "a" and ties == [b]
+    bic = a.bic + fitting.SIGNIFICANT_BIC - 0.01
+    assert fitting.rank([a], current_bic=bic, order=["a"])[0] is None
+
+
+# --- noise --------------------------------------------------------------------------------------
+
+
+def test_coarse_grid_needs_a_noise_level(basic, tmp_path, capsys):
+    coarse = _measure(basic.with_values({"table.inertia": 5.9}), freq=np.linspace(20.0, 180.0, 4))
+    with pytest.raises(InputError, match="--noise"):
+        diagnose.as_target(coarse)
+    two = _measure(basic, freq=np.array([50.0, 120.0]))
+    r = diagnose.diagnose(basic, two, "parameters", noise=NOISE)  # 2 points: no crash, an honest answer
+    assert r.target.noise_source.startswith("given") and r.verdict in diagnose.VERDICTS
+    path = measurement.write_csv(two, tmp_path / "two.csv")
+    assert main(["diagnose", "--measured", str(path), "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert "--noise" in err and "two.csv" in err and "Traceback" not in err
+
+
+def test_h1_variance_weights_from_coherence_and_averages(basic, tmp_path):
+    m = _measure(basic)
+    g2 = np.linspace(0.3, 0.999, m.response.size).reshape(m.response.shape)
+    with_coh = replace(m, coherence=g2, averages=60)
+    t = diagnose.as_target(with_coh)
+    assert "60 averages" in t.noise_source
+    np.testing.assert_allclose(t.weight, 1 / np.maximum(np.sqrt((1 - g2) / (120 * g2)), diagnose.NOISE_FLOOR))
+    # the number of averages travels in CSV and UFF files; --averages overrides it
+    for path in (tmp_path / "m.csv", tmp_path / "m.uff"):
+        (measurement.write_csv if path.suffix == ".csv" else measurement.write_uff)(with_coh, path)
+        assert measurement.load(path).averages == 60
+    t30 = diagnose.load_target(tmp_path / "m.csv", averages=30)
+    np.testing.assert_allclose(t30.weight, 1 / np.maximum(np.sqrt((1 - g2) / (60 * g2)), diagnose.NOISE_FLOOR))
+    assert "30 averages" in t30.noise_source
+
+
+def test_a_peak_table_noise_is_an_assumption(basic):
+    from xtalk import paper
+
+    t = diagnose.as_target([r for r in paper.peak_table() if r.row == "actual table"])
+    assert t.noise_assumed and t.noise_source.startswith("assumed")
+
+
+def test_a_visible_gap_is_never_kind_none(basic):
+    m = _measure(basic)
+    loud = replace(m, response=m.response * 10 ** (5 / 20))  # 5 dB on every channel
+    gaps = diagnose.compare(basic, diagnose.as_target(loud, noise=2.0))  # noise claimed huge
+    assert all(g.kind != "none" and g.gap_db == pytest.approx(5.0, abs=0.3) for g in gaps)
+
+
+def test_bands_print_with_their_resolution():
+    assert diagnose.format_band((59.5, 60.5)) == "59.5–60.5 Hz"
+    assert diagnose.format_band((40.0, 120.0)) == "40–120 Hz"
+
+
+# --- the Python result ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def film(basic):
+    """h0 = 55 um hidden; diagnosed among the effects only (oil_film_thickness, tied with supply_pressure)."""
+    return diagnose.diagnose(basic, _measure(basic.with_values({"bearing.h0": 55e-6})), "effects")
+
+
+def test_updated_case_answers_in_the_case_keys(film, basic, tmp_path):
+    assert film.named[0] in ("oil_film_thickness", "supply_pressure")
+    key = "bearing.h0" if film.named[0] == "oil_film_thickness" else "bearing.supply_pressure"
+    assert film.updated_case[key] != basic[key]
+    if key == "bearing.h0":
+        assert film.updated_case["bearing.h0"] == pytest.approx(55e-6, rel=RECOVERY_REL)
+    # saved next to nothing of the original: extends the shipped case by name, reloads identically
+    path = film.save(tmp_path / "fitted.toml")
+    assert 'extends = "basic"' in path.read_text(encoding="utf-8")
+    again = case.load(path)
+    assert again[key] == pytest.approx(film.updated_case[key], rel=1e-7)
+    assert again.values[key].source.startswith("fitted by xtalk diagnose to ")
+
+
+def test_saved_case_extends_a_user_case_by_a_relative_path(basic, tmp_path):
+    own = tmp_path / "cases" / "mine.toml"
+    own.parent.mkdir()
+    own.write_text('extends = "basic"\n[table]\nmass = { value = 28, unit = "kg", source = "assumed: lab guess" }\n')
+    mine = case.load(own)
+    r = diagnose.diagnose(mine, _measure(mine.with_values({"table.inertia": 5.9})), ["table.inertia"])
+    out = tmp_path / "out"
+    out.mkdir()
+    text = r.save(out / "mine_diagnosed.toml").read_text(encoding="utf-8")
+    assert 'extends = "../cases/mine.toml"' in text
+    assert case.load(out / "mine_diagnosed.toml")["table.mass"] == 28.0
+
+
+def test_to_dict_table_and_steps(film):
+    d = film.to_dict()
+    json.dumps(d)  # plain JSON
+    assert d["verdict"] in diagnose.VERDICTS and d["verdict_text"]
+    step = d["steps"][0]
+    assert {"kind", "values_at_step", "holdout_gap_db", "stand_in", "at_bound", "plausible"} <= set(step)
+    assert d["holdout"]["scheme"] == "channels" and d["noise"]["assumed"] is False
+    table = film.table()
+    assert list(table["candidate"]) == film.named and set(table["unit"]) <= {"m", "Pa"}
+    assert (table["value"] > 0).all()
+
+
+def test_mount_pitch_step_lists_only_fitted_values(basic):
+    c = basic.with_values({"effects.mount_pitch_compliance.stiffness": 5e6})
+    r = diagnose.diagnose(basic, _measure(c), ["mount_pitch_compliance"])
+    s = r.steps[0]
+    assert list(s.parameters) == ["effects.mount_pitch_compliance.stiffness"]
+    assert set(s.fixed) == {"effects.mount_pitch_compliance.inertia", "effects.mount_pitch_compliance.damping_ratio"}
+    fig = plots.diagnosis_figure(diagnose.overlay(r), "test")
+    assert len(fig.axes) == 2 * len(CHANNELS)  # magnitude and phase
+    labels = {line.get_label() for line in fig.axes[0].get_lines()}
+    assert "measured" in labels and any(lbl.startswith("held-out prediction") for lbl in labels)
+    measured = next(line for line in fig.axes[0].get_lines() if line.get_label() == "measured")
+    assert measured.get_zorder() > max(line.get_zorder() for line in fig.axes[0].get_lines() if line is not measured)
