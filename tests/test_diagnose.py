@@ -82,6 +82,15 @@ def test_two_hidden_effects_are_both_named(paper_cases):
     r = diagnose.diagnose(basic, diagnose.target_from_frf(_measure(c, seed=SEED + 1)))
     assert set(r.named) == {"table_flexibility", "sensor_cross_axis"}
     assert r.gap_after_db <= (1 - MIN_GAP_REDUCTION) * r.gap_before_db
+    # one gap measure for ranking and showing: no step's gap grows, each starts where the last ended
+    for a, b in zip(r.steps, r.steps[1:], strict=False):
+        assert b.gap_before_db == a.gap_after_db
+    assert all(s.gap_after_db < s.gap_before_db for s in r.steps)
+    # steps show the values of the final joint refit; the values of their own round stay labelled
+    for s in r.steps:
+        for key, value in s.parameters.items():
+            assert value == r.updated.values[key].si
+            assert key in s.values_at_step
 
 
 def test_tsukui2010_actual_table_points_at_the_film(paper_cases):

@@ -424,8 +424,18 @@ def diagnose(
     -------
     Diagnosis
     """
+    from .sweep import _single_blas_thread
+
+    # thousands of FRFs of a 12-state model: OpenBLAS threads spinning on such small products cost
+    # 12x on a busy 2-core machine (measured, tests/benchmarks/bench_diagnose.py)
+    with _single_blas_thread():
+        return _diagnose(case, as_target(measured, row, noise, averages), candidates, progress)
+
+
+def _diagnose(
+    case: Case, target: Target, candidates: str | Sequence[str] | None, progress: Callable[[str], None] | None
+) -> Diagnosis:
     t_start = time.perf_counter()
-    target = as_target(measured, row, noise, averages)
     pool_list = cand.build(case, candidates if candidates else "all")
     pool = {c.id: c for c in pool_list}
     order = list(pool)
@@ -440,8 +450,8 @@ def diagnose(
     ties: list[dict] = []
     nfev = n_fits = 0
     gap_now = gap_db(case, target)
-    fold_vals: list[dict[str, float]] = [{} for _ in split.masks]
-    fold_cases: list[Case] = [case for _ in split.masks]
+    prev = case
+    fold_cases: list[Case] = []
     while len(named) < MAX_EFFECTS and not within_noise(chi2, m):
         k_now = sum(len(pool[e].params) for e in named)
         fits = []
@@ -467,19 +477,15 @@ def diagnose(
             )
         named.append(best.effect)
         values = dict(best.parameters)
-        now = list(named)
+        full = _apply(case, pool, named, values)
 
-        def make(v: dict[str, float], now: list[str] = now) -> Case:
+        def make(v: dict[str, float], now: tuple[str, ...] = tuple(named)) -> Case:
             return _apply(case, pool, now, v)
 
-        full = make(values)
-        check = holdout(
-            case, target, split, [pool[e] for e in named], make, full, values, fold_vals, fold_cases, progress
-        )
+        check = holdout(case, prev, target, split, [pool[e] for e in named], make, values, progress)
         nfev += check.nfev
         n_fits += len(split.masks)
-        fold_vals = check.values or fold_vals
-        fold_cases = [make(v) for v in check.values] or fold_cases
+        fold_cases = [make(v) for v in check.values]
         gap_after = gap_db(full, target)
         rounds.append(
             {
@@ -491,7 +497,7 @@ def diagnose(
                 "delta": bic - best.bic,
             }
         )
-        chi2, bic, gap_now = best.chi2, best.bic, gap_after
+        chi2, bic, gap_now, prev = best.chi2, best.bic, gap_after, full
     noise_gap = DB * target.noise * (math.sqrt(2.0) if target.has_phase else 1.0)
     steps = [_step(pool[r["fit"].effect], r, values, noise_gap) for r in rounds]
     src = f"fitted by xtalk diagnose to {target.source}"
@@ -545,8 +551,9 @@ def _step(c: cand.Candidate, r: dict, final: dict[str, float], noise_gap: float)
     h0, h1, hf = check.gap_before_db, check.gap_db, check.gap_full_db
     # a stand-in predicts the points it did not see clearly worse than the fit that saw them: it
     # falls short of the full fit by more than STAND_IN_FRACTION of the full fit's gain there
-    # (plus half the noise's own gap, the scatter of a prediction from half the data)
-    stand_in = None if math.isnan(h1) else bool(h1 - hf > STAND_IN_FRACTION * max(h0 - hf, 0.0) + 0.5 * noise_gap)
+    # (plus a tenth of the noise's own gap, the scatter of a prediction from half the data: true
+    # candidates measured 0.01-0.08 of it)
+    stand_in = None if math.isnan(h1) else bool(h1 - hf > STAND_IN_FRACTION * max(h0 - hf, 0.0) + 0.1 * noise_gap)
     return Step(
         c.id,
         c.kind,
@@ -598,11 +605,12 @@ def _verdict(target: Target, steps: list[Step], quiet0: bool, hold_quiet: bool, 
         for s in weak
     )
     hold = f"held-out gap ({scheme}) {steps[-1].holdout_gap_db:.2f} dB"
-    closed = 1.0 - steps[-1].gap_after_db / steps[0].gap_before_db
+    # the share of the gap the validated steps close (stand-ins' share does not count)
+    closed = sum(s.gap_before_db - s.gap_after_db for s in good) / steps[0].gap_before_db
     if good and closed < PARTLY_FRACTION:
         return "not_explained", (
-            f"Not explained by any candidate; the closest stand-ins are {', '.join(_describe(s) for s in steps)}, "
-            f"which close only {100 * closed:.0f} % of the gap ({gap})."
+            f"Not explained by any candidate; the closest stand-ins are {', '.join(_describe(s) for s in steps)}: "
+            f"the validated ones close only {100 * closed:.0f} % of the gap ({gap}){'; ' + why if why else ''}."
         )
     if not good:
         return "not_explained", (

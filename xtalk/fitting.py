@@ -286,42 +286,43 @@ def _chi2(case: Case, target: Target) -> float:
 
 def holdout(
     case: Case,
+    prev: Case,
     target: Target,
     split: Holdout,
     cands: Sequence[Candidate],
     make: Callable[[dict[str, float]], Case],
-    full: Case,
     full_values: dict[str, float],
-    base: Sequence[dict[str, float]],
-    previous: Sequence[Case],
     progress: Callable[[str], None] | None = None,
 ) -> Validation:
-    """Fit the candidates on one fold, predict the other, both ways.
+    """Fit a step's candidates on one fold, predict the other, both ways.
+
+    Every named candidate is refitted jointly on the fold, started from the full-data values: a value
+    the fold's data determine is determined there afresh; one they cannot determine stays where all
+    the data put it (no fold can check it, and it should not blame the step).
 
     Parameters
     ----------
-    case, target : Case, Target
-        The model diagnosed and the data.
+    case : Case
+        The model diagnosed.
+    prev : Case
+        The model before this step (its full-data fit).
+    target : Target
+        The data.
     split : Holdout
         From :func:`folds`.
     cands : sequence of Candidate
-        The candidates named so far, the newest last (fitted jointly).
+        The candidates named so far, this step's last.
     make : callable
         Values -> the case with the candidates at those values.
-    full : Case
-        The full-data fit of this step.
     full_values : dict
-        Its fitted values (one more start of each fold fit) [SI].
-    base : sequence of dict
-        Per fold, the values fitted there in the previous step ({} before the first).
-    previous : sequence of Case
-        Per fold, the model of the previous step as fitted there (the case before the first).
+        The full-data joint fit of this step [SI].
     progress : callable, optional
         Called with a short text per fold.
     """
     nan = math.nan
     if not split.masks:
         return Validation(nan, nan, nan, nan, 0, (), [], 0)
+    full = make(full_values)
     k_new = len(cands[-1].params)
     sums = np.zeros(4)  # chi2 before, after, full; sum of w^2
     m_test, informative, values, nfev = 0, [], [], 0
@@ -329,9 +330,7 @@ def holdout(
         train, test = target.masked(~held), target.masked(held)
         if progress:
             progress(f"hold-out fold {j + 1}/{len(split.masks)} ({split.scheme})")
-        prev = previous[j]
-        # the full-data values are one more start: a narrow basin found with all data is not missed
-        f = fit(case, train, cands, base[j], also=full_values)
+        f = fit(case, train, cands, full_values, starts=False)
         nfev += f.nfev
         values.append(f.parameters)
         seen = _chi2(prev, train) - f.chi2 - k_new * math.log(max(n_residuals(train), 1)) > SIGNIFICANT_BIC
