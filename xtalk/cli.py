@@ -356,7 +356,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     tmp.write_text(json.dumps(data, indent=2, default=float), encoding="utf-8")
     tmp.replace(summary_path)
     data["files"].append(str(summary_path))
-    noise = f"{100 * target.noise:.2f} %, {target.noise_source}"
+    noise = f"{100 * target.noise:.2f} % per point (log-magnitude s.d.), {target.noise_source}"
     lines = [
         f"case {c.name} against {target.source}",
         f"noise {'(an assumption) ' if target.noise_assumed else ''}{noise}",
@@ -365,7 +365,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
         "comparison:",
     ]
     for g in result.initial:
-        lines.append(f"  {g.channel:<16} gap {g.gap_db:6.2f} dB, {g.kind} in {diagnose.format_band(g.band_hz)}")
+        where = "" if g.kind == "none" else f" in {diagnose.format_band(g.band_hz)}"
+        lines.append(f"  {g.channel:<16} gap {g.gap_db:6.2f} dB, {g.kind}{where}")
     lines.append("")
     for k, s in enumerate(result.steps, 1):
         hold = "" if s.stand_in is None else f", held-out {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB"

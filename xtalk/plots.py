@@ -224,7 +224,8 @@ def diagnosis_figure(data, title: str) -> Figure:
             )
         else:
             ax.plot(data.peak_freq_hz[k], data.peak_accel[k], "k^", ms=10, mfc="none", label="measured peak", zorder=5)
-        unit = "m/s²" if data.measured is None else "(m/s²)/V"
+        per_volt = {"a": "(m/s²)/V", "i": "A/V", "f": "N/V", "d": "m/V"}.get(o[0], "1/V")
+        unit = "m/s²" if data.measured is None else per_volt
         ax.set_ylabel(f"|{o}| [{unit}]")
         ax.set_title(f"{o} / {i}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
