@@ -110,6 +110,20 @@ def test_candidates_come_from_the_case_sources(basic):
         cand.build(basic, "everything")
 
 
+def test_masses_tie_on_one_vertical_channel_and_the_note_says_what_separates_them(basic):
+    """Seen only by the edge accelerometer under vertical drive, the table and the vertical armature
+    move together: either mass explains a heavier table; the horizontal drive would tell them apart."""
+    m = _measure(
+        basic.with_values({"table.mass": 30.0}), freq=np.linspace(30.0, 90.0, 60), channels=(("a_v_edge", "e_v"),)
+    )
+    r = diagnose.diagnose(basic, m, ["table.mass", "v_armature.mass", "v_armature.mount_stiffness"])
+    assert {r.named[0], *r.steps[0].ambiguous} == {"table.mass", "v_armature.mass"}
+    note = r.ambiguous[0]["note"]
+    assert "To tell them apart, measure" in note and "under e_h drive" in note
+    assert "or, equally well," in r.verdict_text
+    assert r.holdout_scheme == "bands"
+
+
 # --- ranking: the BIC penalty and the tie window -------------------------------------------------
 
 

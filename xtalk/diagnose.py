@@ -579,7 +579,8 @@ def _describe(s: Step) -> str:
     vals = ", ".join(
         f"{k.split('.')[-1] if s.kind == 'effect' else k} = {v:.4g} {unit_of(k)}" for k, v in s.parameters.items()
     )
-    return f"{s.effect} ({vals})"
+    tied = f" or, equally well, {' or '.join(s.ambiguous)}" if s.ambiguous else ""
+    return f"{s.effect} ({vals}){tied}"
 
 
 def _verdict(target: Target, steps: list[Step], quiet0: bool, hold_quiet: bool, scheme: str) -> tuple[str, str]:
