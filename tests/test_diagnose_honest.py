@@ -222,11 +222,11 @@ def film(basic):
 
 
 def test_updated_case_answers_in_the_case_keys(film, basic, tmp_path):
-    assert film.named[0] in ("oil_film_thickness", "supply_pressure")
-    key = "bearing.h0" if film.named[0] == "oil_film_thickness" else "bearing.supply_pressure"
-    assert film.updated_case[key] != basic[key]
-    if key == "bearing.h0":
-        assert film.updated_case["bearing.h0"] == pytest.approx(55e-6, rel=RECOVERY_REL)
+    # an exact tie with supply_pressure goes to the earlier library entry
+    assert film.named[0] == "oil_film_thickness" and "supply_pressure" in film.steps[0].ambiguous
+    key = "bearing.h0"
+    assert film.updated_case["bearing.h0"] == pytest.approx(55e-6, rel=RECOVERY_REL)
+    assert not any(k.startswith("effects.oil_film_thickness") for k in film.updated_case.values)
     # saved next to nothing of the original: extends the shipped case by name, reloads identically
     path = film.save(tmp_path / "fitted.toml")
     assert 'extends = "basic"' in path.read_text(encoding="utf-8")
@@ -272,3 +272,33 @@ def test_mount_pitch_step_lists_only_fitted_values(basic):
     assert "measured" in labels and any(lbl.startswith("held-out prediction") for lbl in labels)
     measured = next(line for line in fig.axes[0].get_lines() if line.get_label() == "measured")
     assert measured.get_zorder() > max(line.get_zorder() for line in fig.axes[0].get_lines() if line is not measured)
+
+
+def test_a_value_at_its_bound_is_not_plausible(basic):
+    """A table 73 % heavier than the case says lies beyond the +-50 % range: fitted at the bound, flagged."""
+    r = diagnose.diagnose(basic, _measure(basic.with_values({"table.mass": 45.0})), ["table.mass"])
+    s = r.steps[0]
+    assert s.at_bound == ["table.mass"] and not s.plausible
+    assert s.parameters["table.mass"] == pytest.approx(1.5 * basic["table.mass"], rel=1e-3)
+    assert r.verdict != "explained" and "bound" in r.verdict_text
+    assert r.to_dict()["steps"][0]["plausible"] is False
+
+
+def test_cli_candidates_parameters(basic, tmp_path, capsys):
+    data = tmp_path / "m.csv"
+    measurement.write_csv(_measure(basic.with_values({"table.inertia": 5.9})), data)
+    argv = ["diagnose", "--measured", str(data), "--candidates", "parameters", "--out", str(tmp_path / "d")]
+    assert main([*argv, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["named"] == ["table.inertia"] and out["verdict"] == "explained"
+    assert all(not c.startswith("effects") and c not in fx_ids() for c in out["candidates"])
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "verdict: explained. Explained by table.inertia" in text and "final joint fit" in text
+    assert main(["diagnose", "--measured", str(data), "--candidates", "some"]) == 2
+
+
+def fx_ids():
+    from xtalk import effects
+
+    return set(effects.LIBRARY)
