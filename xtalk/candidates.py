@@ -40,6 +40,7 @@ __all__ = [
     "effect_candidate",
     "parameter_candidate",
     "suspect_keys",
+    "unit_of",
 ]
 
 #: Default plausible range of an assumed or calibrated value, as factors on it [1]: ±50 %.
@@ -120,6 +121,16 @@ class Candidate:
     def keys(self) -> tuple[str, ...]:
         """Dotted keys of the fitted values."""
         return tuple(p.key for p in self.params)
+
+
+def unit_of(key: str) -> str:
+    """Canonical unit of a candidate's dotted key."""
+    from .case import SCHEMA
+
+    if key.startswith("effects."):
+        _, eid, name = key.split(".")
+        return fx.LIBRARY[eid].params[name].unit
+    return SCHEMA[key].unit
 
 
 def effect_candidate(case: Case, eid: str) -> Candidate:

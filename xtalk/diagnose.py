@@ -32,6 +32,7 @@ import numpy as np
 
 from . import candidates as cand
 from . import effects as fx
+from .candidates import unit_of
 from .case import Case
 from .diagnosis_output import Overlay, overlay, summary, updated_case_text
 from .discrepancy import (
@@ -59,6 +60,7 @@ from .errors import InputError
 from .fitting import EXACT_TIE_BIC, SIGNIFICANT_BIC, TIE_BIC, Fit, fit, folds, holdout, rank
 from .frequency import frf
 from .model import assemble, linearize
+from .verdict import PARTLY_FRACTION, STAND_IN_FRACTION, VERDICTS, is_stand_in, remaining, verdict
 
 __all__ = [
     "EXACT_TIE_BIC",
@@ -98,14 +100,6 @@ __all__ = [
 
 #: Largest number of candidates named in one diagnosis.
 MAX_EFFECTS = 4
-#: A step is a stand-in when it closes less than this fraction of its fitted gap reduction on the
-#: held-out data [1]: a real explanation predicts data it did not see about as well as it fits.
-STAND_IN_FRACTION = 0.5
-#: Fraction of the gap the named candidates must close to be called even a partial explanation [1]:
-#: a candidate that leaves most of a gap in place is at best a stand-in for what is missing.
-PARTLY_FRACTION = 0.5
-#: The four verdicts of the JSON ``verdict`` field.
-VERDICTS = ("no_discrepancy", "explained", "partly_explained", "not_explained")
 
 
 @dataclass(frozen=True)
@@ -313,16 +307,6 @@ class Diagnosis:
         return path
 
 
-def unit_of(key: str) -> str:
-    """Canonical unit of a candidate's dotted key."""
-    from .case import SCHEMA
-
-    if key.startswith("effects."):
-        _, eid, name = key.split(".")
-        return fx.LIBRARY[eid].params[name].unit
-    return SCHEMA[key].unit
-
-
 def as_target(measured: Any, row: str | None = None, noise: float | None = None, averages: int | None = None) -> Target:
     """A diagnosis target from a Target, a Measurement, peak-table rows or a path."""
     from .measurement import Measurement
@@ -506,7 +490,7 @@ def _diagnose(
     final = compare(updated, target)
     last = rounds[-1]["check"] if rounds else None
     hold_quiet = last is not None and within_noise(last.chi2, last.m)
-    verdict, sentence = _verdict(
+    verdict_id, sentence = verdict(
         target, steps, within_noise(chi2_0, m), within_noise(chi2, m) and hold_quiet, split.scheme
     )
     return Diagnosis(
@@ -517,9 +501,9 @@ def _diagnose(
         final,
         updated,
         ties,
-        verdict,
+        verdict_id,
         sentence,
-        _remaining(final, target, m, sum(len(pool[e].params) for e in named)),
+        remaining(final, target, m, sum(len(pool[e].params) for e in named)),
         chi2 / m,
         nfev,
         split.scheme,
@@ -549,11 +533,7 @@ def _step(c: cand.Candidate, r: dict, final: dict[str, float], noise_gap: float)
     params = {k: final[k] for k in c.keys}
     g0, g1 = r["gap"]
     h0, h1, hf = check.gap_before_db, check.gap_db, check.gap_full_db
-    # a stand-in predicts the points it did not see clearly worse than the fit that saw them: it
-    # falls short of the full fit by more than STAND_IN_FRACTION of the full fit's gain there
-    # (plus a tenth of the noise's own gap, the scatter of a prediction from half the data: true
-    # candidates measured 0.01-0.08 of it)
-    stand_in = None if math.isnan(h1) else bool(h1 - hf > STAND_IN_FRACTION * max(h0 - hf, 0.0) + 0.1 * noise_gap)
+    stand_in = is_stand_in(h0, h1, hf, noise_gap)
     return Step(
         c.id,
         c.kind,
@@ -573,72 +553,3 @@ def _step(c: cand.Candidate, r: dict, final: dict[str, float], noise_gap: float)
         hf,
         check.informative,
     )
-
-
-def _describe(s: Step) -> str:
-    vals = ", ".join(
-        f"{k.split('.')[-1] if s.kind == 'effect' else k} = {v:.4g} {unit_of(k)}" for k, v in s.parameters.items()
-    )
-    tied = f" or, equally well, {' or '.join(s.ambiguous)}" if s.ambiguous else ""
-    return f"{s.effect} ({vals}){tied}"
-
-
-def _verdict(target: Target, steps: list[Step], quiet0: bool, hold_quiet: bool, scheme: str) -> tuple[str, str]:
-    """The verdict and its sentence."""
-    if not steps:
-        if quiet0:
-            return "no_discrepancy", "No discrepancy: the model explains the measurement to within its noise."
-        return "not_explained", (
-            "Not explained by any candidate: no effect or parameter deviation lowers the gap significantly."
-        )
-    gap = f"the gap falls from {steps[0].gap_before_db:.2f} to {steps[-1].gap_after_db:.2f} dB"
-    if target.kind == "peaks":
-        return "partly_explained", (
-            f"Consistent with {', '.join(_describe(s) for s in steps)}; {gap} (amplitude), but a peak table "
-            "leaves no data to validate it (its noise is an assumption): measure the FRF to confirm."
-        )
-    good = [s for s in steps if s.validated]
-    weak = [s for s in steps if not s.validated]
-    why = "; ".join(
-        f"{s.effect} is a stand-in (held-out gap {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB)"
-        if s.stand_in
-        else f"{s.effect} sits at a bound of its range"
-        for s in weak
-    )
-    hold = f"held-out gap ({scheme}) {steps[-1].holdout_gap_db:.2f} dB"
-    # the share of the gap the validated steps close (stand-ins' share does not count)
-    closed = sum(s.gap_before_db - s.gap_after_db for s in good) / steps[0].gap_before_db
-    if good and closed < PARTLY_FRACTION:
-        return "not_explained", (
-            f"Not explained by any candidate; the closest stand-ins are {', '.join(_describe(s) for s in steps)}: "
-            f"the validated ones close only {100 * closed:.0f} % of the gap ({gap}){'; ' + why if why else ''}."
-        )
-    if not good:
-        return "not_explained", (
-            f"Not explained by any candidate; the closest stand-ins are {', '.join(_describe(s) for s in steps)} "
-            f"({why})."
-        )
-    if not weak and hold_quiet:
-        return "explained", (
-            f"Explained by {', '.join(_describe(s) for s in good)}: {gap} and the held-out data are predicted to "
-            f"within their noise ({hold})."
-        )
-    rest = f"; {why}" if why else f"; the {hold} is still above the noise"
-    return "partly_explained", (f"Partly explained by {', '.join(_describe(s) for s in good)}: {gap}{rest}.")
-
-
-def _remaining(final: list[ChannelGap], target: Target, m: int, k_all: int) -> list[str]:
-    if target.kind == "peaks":
-        out = [
-            f"{g.channel}: peak {p['measured_hz']:.1f} Hz measured vs {p['model_hz']:.1f} Hz model, "
-            f"amplitude model/measured {p['amplitude_ratio']:.2f}"
-            + (" (within the table's assumed resolution)" if g.kind == "none" else f" ({g.kind} remains)")
-            for g in final
-            for p in g.peaks
-        ]
-        out.append(
-            f"a peak table gives {m} numbers; {k_all} fitted parameter(s) leave {m - k_all} to check "
-            "them, so only a full FRF can confirm the explanation"
-        )
-        return out
-    return [f"{g.channel}: {g.kind}, {g.gap_db:.2f} dB in {format_band(g.band_hz)}" for g in final if g.kind != "none"]

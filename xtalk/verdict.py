@@ -1,0 +1,138 @@
+"""The verdict of a diagnosis: stand-ins, plausibility, and what may be called explained.
+
+- A step is a **stand-in** (:func:`is_stand_in`) when, fitted without some of the data, it predicts
+  them clearly worse than the fit that saw them.
+- A step is **validated** when its values are plausible (inside their range, off its bounds) and it
+  is no stand-in.
+- ``explained``: every step validated, the data explained to their noise and the held-out data
+  predicted to their noise. ``partly_explained``: validated steps close at least
+  :data:`PARTLY_FRACTION` of the gap. ``not_explained``: otherwise, naming the closest stand-ins.
+  ``no_discrepancy``: nothing named and the data within noise of the model as it is. A peak table
+  is at most ``partly_explained``: it leaves no data to validate anything.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from .candidates import unit_of
+from .discrepancy import ChannelGap, Target, format_band
+
+if TYPE_CHECKING:
+    from .diagnose import Step
+
+__all__ = ["PARTLY_FRACTION", "STAND_IN_FRACTION", "VERDICTS", "describe", "is_stand_in", "remaining", "verdict"]
+
+#: A step is a stand-in when it closes less than this fraction of its fitted gap reduction on the
+#: held-out data [1]: a real explanation predicts data it did not see about as well as it fits.
+STAND_IN_FRACTION = 0.5
+#: Fraction of the gap the named candidates must close to be called even a partial explanation [1]:
+#: a candidate that leaves most of a gap in place is at best a stand-in for what is missing.
+PARTLY_FRACTION = 0.5
+#: The four verdicts of the JSON ``verdict`` field.
+VERDICTS = ("no_discrepancy", "explained", "partly_explained", "not_explained")
+#: Slack of the stand-in test, as a fraction of the noise's own gap [1]: the scatter of a prediction
+#: from half the data (true candidates measured 0.01-0.08 of it).
+PREDICTION_SLACK = 0.1
+
+
+def is_stand_in(before: float, held: float, full: float, noise_gap: float) -> bool | None:
+    """Whether a step is a stand-in, from gaps on the held-out points [dB].
+
+    Parameters
+    ----------
+    before : float
+        Gap of the model before the step [dB].
+    held : float
+        Gap of the held-out prediction (fits that did not see the points) [dB].
+    full : float
+        Gap of the full-data fit on the same points [dB].
+    noise_gap : float
+        Gap the noise alone gives [dB].
+
+    Returns
+    -------
+    bool or None
+        True when the prediction falls short of the full fit by more than STAND_IN_FRACTION of
+        the full fit's gain there (plus PREDICTION_SLACK of the noise); None without held-out data.
+    """
+    if math.isnan(held):
+        return None
+    return bool(held - full > STAND_IN_FRACTION * max(before - full, 0.0) + PREDICTION_SLACK * noise_gap)
+
+
+def describe(s: Step) -> str:
+    """A step as "id (key = value unit)" with its ties."""
+    vals = ", ".join(
+        f"{k.split('.')[-1] if s.kind == 'effect' else k} = {v:.4g} {unit_of(k)}" for k, v in s.parameters.items()
+    )
+    more = f" or {len(s.ambiguous) - 3} more" if len(s.ambiguous) > 3 else ""
+    tied = f" or, equally well, {' or '.join(s.ambiguous[:3])}{more}" if s.ambiguous else ""
+    return f"{s.effect} ({vals}){tied}"
+
+
+def verdict(target: Target, steps: list[Step], quiet0: bool, hold_quiet: bool, scheme: str) -> tuple[str, str]:
+    """The verdict (one of :data:`VERDICTS`) and its sentence.
+
+    ``quiet0``: the original model is within noise; ``hold_quiet``: the final model is, on all and
+    on held-out data.
+    """
+    if not steps:
+        if quiet0:
+            return "no_discrepancy", "No discrepancy: the model explains the measurement to within its noise."
+        return "not_explained", (
+            "Not explained by any candidate: no effect or parameter deviation lowers the gap significantly."
+        )
+    gap = f"the gap falls from {steps[0].gap_before_db:.2f} to {steps[-1].gap_after_db:.2f} dB"
+    if target.kind == "peaks":
+        return "partly_explained", (
+            f"Consistent with {', '.join(describe(s) for s in steps)}; {gap} (amplitude), but a peak table "
+            "leaves no data to validate it (its noise is an assumption): measure the FRF to confirm."
+        )
+    good = [s for s in steps if s.validated]
+    weak = [s for s in steps if not s.validated]
+    why = "; ".join(
+        f"{s.effect} is a stand-in (held-out gap {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB)"
+        if s.stand_in
+        else f"{s.effect} sits at a bound of its range"
+        for s in weak
+    )
+    hold = f"held-out gap ({scheme}) {steps[-1].holdout_gap_db:.2f} dB"
+    # the share of the gap the validated steps close (stand-ins' share does not count)
+    closed = sum(s.gap_before_db - s.gap_after_db for s in good) / steps[0].gap_before_db
+    if good and closed < PARTLY_FRACTION:
+        return "not_explained", (
+            f"Not explained by any candidate; the closest stand-ins are {', '.join(describe(s) for s in steps)}: "
+            f"the validated ones close only {100 * closed:.0f} % of the gap ({gap}){'; ' + why if why else ''}."
+        )
+    if not good:
+        return "not_explained", (
+            f"Not explained by any candidate; the closest stand-ins are {', '.join(describe(s) for s in steps)} "
+            f"({why})."
+        )
+    if not weak and hold_quiet:
+        return "explained", (
+            f"Explained by {', '.join(describe(s) for s in good)}: {gap} and the held-out data are predicted to "
+            f"within their noise ({hold})."
+        )
+    rest = f"; {why}" if why else f"; the {hold} is still above the noise"
+    return "partly_explained", (f"Partly explained by {', '.join(describe(s) for s in good)}: {gap}{rest}.")
+
+
+def remaining(final: list[ChannelGap], target: Target, m: int, k_all: int) -> list[str]:
+    """What the updated model still does not explain, one line per channel (or peak)."""
+    if target.kind == "peaks":
+        out = [
+            f"{g.channel}: peak {p['measured_hz']:.1f} Hz measured vs {p['model_hz']:.1f} Hz model, "
+            f"amplitude model/measured {p['amplitude_ratio']:.2f}"
+            + (" (within the table's assumed resolution)" if g.kind == "none" else f" ({g.kind} remains)")
+            for g in final
+            for p in g.peaks
+        ]
+        out.append(
+            f"a peak table gives {m} numbers; {k_all} fitted parameter(s) leave {m - k_all} to check "
+            "them, so only a full FRF can confirm the explanation"
+        )
+        return out
+    return [f"{g.channel}: {g.kind}, {g.gap_db:.2f} dB in {format_band(g.band_hz)}" for g in final if g.kind != "none"]
