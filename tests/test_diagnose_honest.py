@@ -266,6 +266,8 @@ def test_mount_pitch_step_lists_only_fitted_values(basic):
     s = r.steps[0]
     assert list(s.parameters) == ["effects.mount_pitch_compliance.stiffness"]
     assert set(s.fixed) == {"effects.mount_pitch_compliance.inertia", "effects.mount_pitch_compliance.damping_ratio"}
+    src = r.updated_case.values["effects.mount_pitch_compliance.inertia"].source
+    assert src.startswith("effect default, not fitted")
     fig = plots.diagnosis_figure(diagnose.overlay(r), "test")
     assert len(fig.axes) == 2 * len(CHANNELS)  # magnitude and phase
     labels = {line.get_label() for line in fig.axes[0].get_lines()}

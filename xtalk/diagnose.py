@@ -485,7 +485,8 @@ def _diagnose(
     noise_gap = DB * target.noise * (math.sqrt(2.0) if target.has_phase else 1.0)
     steps = [_step(pool[r["fit"].effect], r, values, noise_gap) for r in rounds]
     src = f"fitted by xtalk diagnose to {target.source}"
-    updated = _relabel(case, _apply(case, pool, named, values), src)
+    fixed = {k for e in named for k in pool[e].fixed}
+    updated = _relabel(case, _apply(case, pool, named, values), src, fixed)
     hold_cases = tuple(fold_cases) if named else ()
     final = compare(updated, target)
     last = rounds[-1]["check"] if rounds else None
@@ -515,8 +516,11 @@ def _diagnose(
     )
 
 
-def _relabel(original: Case, updated: Case, source: str) -> Case:
-    """Give every value the diagnosis changed the source "fitted by xtalk diagnose to FILE"."""
+def _relabel(original: Case, updated: Case, source: str, fixed: set[str]) -> Case:
+    """Give every value the diagnosis fitted the source "fitted by xtalk diagnose to FILE".
+
+    An effect's values that were set but not fitted (``fixed``) say so instead.
+    """
     from types import MappingProxyType
 
     from .case import Value
@@ -524,7 +528,8 @@ def _relabel(original: Case, updated: Case, source: str) -> Case:
     new = dict(updated.values)
     for key, v in updated.values.items():
         if v.file == "diagnose":
-            new[key] = Value(v.si, v.unit, source, "xtalk diagnose", v.given)
+            why = "effect default, not fitted (xtalk diagnose)" if key in fixed else source
+            new[key] = Value(v.si, v.unit, why, "xtalk diagnose", v.given)
     return Case(original.name, original.title, original.chain, MappingProxyType(new))
 
 
