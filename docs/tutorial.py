@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import xtalk
-from xtalk import convert, diagnose, measurement, model, plots
+from xtalk import convert, measurement, model, plots
 
 OUT = Path(os.environ.get("XTALK_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="xtalk-tutorial-"))
 OUT.mkdir(parents=True, exist_ok=True)
@@ -91,20 +91,20 @@ truth = afl.with_values({"effects.mount_pitch_compliance.stiffness": 5e6})
 f_meas = 2 * np.pi * np.linspace(10, 400, 400)
 measured = measurement.synthesize(truth, f_meas, noise=0.01, seed=1)
 path = measurement.write_csv(measured, OUT / "measured.csv")
-target = diagnose.target_from_frf(measurement.load(path))
-found = xtalk.run_diagnosis(afl, target)
+found = xtalk.run_diagnosis(afl, path)  # a path, a Measurement or a target: all accepted
 print(found.named, found.verdict)
+print(found.table())  # one row per fitted value
 
 # %% [markdown]
-# The updated case `extends` the original file and adds the fitted effect; save, reload, use.
+# The updated case answers what was fitted, and `save` writes a case file that `extends` the
+# original (a shipped case by name); reload it and use it like any other case.
 
 # %%
-updated_path = OUT / "afl_diagnosed.toml"
-updated_path.write_text(diagnose.updated_case_text(found, afl.chain[-1], updated_path), encoding="utf-8")
-reloaded = xtalk.load_case(updated_path)
 key = "effects.mount_pitch_compliance.stiffness"
-print(f"fitted {found.updated[key]:.6g} N*m/rad, reloaded {reloaded[key]:.6g} N*m/rad (hidden: 5e6)")
-assert np.isclose(reloaded[key], found.updated[key], rtol=1e-7)  # the file keeps 8 digits
+updated_path = found.save(OUT / "afl_diagnosed.toml")
+reloaded = xtalk.load_case(updated_path)
+print(f"fitted {found.updated_case[key]:.6g} N*m/rad, reloaded {reloaded[key]:.6g} N*m/rad (hidden: 5e6)")
+assert np.isclose(reloaded[key], found.updated_case[key], rtol=1e-7)  # the file keeps 8 digits
 
 # %% [markdown]
 # ## One nonlinear check point

@@ -190,7 +190,9 @@ CORPUS: dict[str, tuple[Files, list[str], str]] = {
     "diagnose-loses-a-channel-to-coherence": (
         {
             "m.csv": _frf_csv(
-                [f"{f},{1 + f / 100},{-f / 50},0.98,0.1,0.01,0.2" for f in (5, 10, 20, 40, 80, 160)],
+                # 60 points: enough to estimate the noise from the data, which then weights each point by
+                # its coherence; a_v_edge's 0.2 everywhere would leave that channel with no weight at all
+                [f"{f},{1 + f / 100},{-f / 50},0.98,0.1,0.01,0.2" for f in range(5, 185, 3)],
                 header="freq_hz,a_h_center/e_h:re,a_h_center/e_h:im,a_h_center/e_h:coh,a_v_edge/e_h:re,a_v_edge/e_h:im,a_v_edge/e_h:coh",
             )
         },
@@ -278,7 +280,7 @@ def _argv(entry_argv: list[str], files: Files, tmp: Path) -> list[str]:
     elif entry_argv[0] == "like":
         argv = ["frf", "--like", "{tmp}/" + entry_argv[1], "--csv", "{tmp}/o.csv"]
     elif entry_argv[0] == "diagnose-file":
-        argv = ["diagnose", "--measured", "{tmp}/" + entry_argv[1], "--out", "{tmp}/o", "--json"]
+        argv = ["diagnose", "--measured", "{tmp}/" + entry_argv[1], "--out", "{tmp}/o", "--json", *entry_argv[2:]]
     else:
         argv = entry_argv
     return [a.replace("{tmp}", str(tmp)) for a in argv]

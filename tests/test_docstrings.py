@@ -17,7 +17,7 @@ import xtalk
 
 #: Modules whose public surface is edited on another branch (the diagnosis rework, issue 11);
 #: they get their __all__ and docstrings there. Remove from this set once it has landed.
-ELSEWHERE = {"diagnose", "effects"}
+ELSEWHERE: set[str] = set()
 MODULES = [m for m in xtalk._MODULES if m not in ELSEWHERE]
 
 

@@ -17,5 +17,5 @@ def test_tutorial_runs(tmp_path):
     for name in ("bode_crosstalk.png", "pitch_mode.png", "sweep_h0.png", "measured.csv", "afl_diagnosed.toml"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert "afl+bearing_h0 {'bearing.h0': '50 um'}" in proc.stdout
-    assert "['mount_pitch_compliance']" in proc.stdout  # the hidden effect is named
+    assert "['mount_pitch_compliance'] explained" in proc.stdout  # the hidden effect is named, and validated
     assert 'extends = "' in (tmp_path / "afl_diagnosed.toml").read_text()

@@ -50,7 +50,12 @@ Modules, in the one direction imports flow (``tests/test_imports.py``):
 - ``timedomain``: the nonlinear check (periodic steady states, Floquet stability).
 - ``integrator``: fixed-step exponential integrator of the nonlinear model (many records at once).
 - ``virtualtest``: a virtual random-vibration test: H1 and coherence by Welch averaging.
-- ``diagnose``: compare with a measurement, name and fit the missing effects.
+- ``discrepancy``: the measurement as a diagnosis target, its noise, the one gap measure.
+- ``candidates``: what may explain a gap: library effects and the case's assumed values.
+- ``fitting``: fit candidates, rank them by BIC, hold-out folds.
+- ``verdict``: stand-ins, plausibility and the verdict of a diagnosis.
+- ``diagnosis_output``: the diagnosis JSON, the updated case file and the overlay data.
+- ``diagnose``: compare with a measurement, name, fit and validate what explains it.
 - ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
 - ``sweep``: batched parameter maps, design optimum, tolerance Monte Carlo.
 - ``plots``: figures (optional ``ax``, return the figure, never change the backend).
@@ -79,13 +84,17 @@ _MODULES = (
     "bearing",
     "budget",
     "calibrate",
+    "candidates",
     "case",
     "cli",
     "convert",
     "diagnose",
+    "diagnosis_output",
+    "discrepancy",
     "effects",
     "errors",
     "export",
+    "fitting",
     "frequency",
     "integrator",
     "measurement",
@@ -98,6 +107,7 @@ _MODULES = (
     "sweep",
     "timedomain",
     "validate",
+    "verdict",
     "virtualtest",
 )
 

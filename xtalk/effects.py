@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["LIBRARY", "Effect", "Param", "active"]
+
 
 @dataclass(frozen=True)
 class Param:
@@ -93,7 +95,18 @@ class Effect:
     start: Callable[[Any], dict[str, float]] | None = None
 
     def neutral(self, case: Any) -> dict[str, float]:
-        """Parameters at which the effect changes nothing (parameter effects) or its defaults."""
+        """Parameters at which the effect changes nothing (parameter effects) or its defaults.
+
+        Parameters
+        ----------
+        case : Case
+            The case the effect is added to (a parameter effect starts from its values).
+
+        Returns
+        -------
+        dict
+            Parameter values by name [SI].
+        """
         values = {n: p.default for n, p in self.params.items()}
         if self.start is not None:
             values.update(self.start(case))
@@ -332,6 +345,16 @@ def active(values: Mapping[str, Any]) -> dict[str, dict[str, float]]:
 
     An effect is active when any ``effects.<id>.<param>`` key is set, or its marker
     ``effects.<id>`` (an empty ``[effects.<id>]`` table in a case file).
+
+    Parameters
+    ----------
+    values : Mapping[str, Any]
+        Case values by dotted key, as objects with an ``si`` attribute or plain numbers [SI].
+
+    Returns
+    -------
+    dict
+        Parameters by name [SI], by effect id.
     """
     out: dict[str, dict[str, float]] = {}
     for key, v in values.items():

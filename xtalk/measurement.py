@@ -61,7 +61,8 @@ other software (node = 1 + index in :data:`OUTPUTS` / 101 + index in :data:`INPU
 for horizontal ``_h`` signals, +3 for the others) and ignored on reading. Coherence, where present,
 is a data-set 58 of function type 6 (coherence) with the same labels and real data. Data-set 58
 has no field for the number of averages; where known it is written as ``averages: N`` in ID line
-4 (record 4, free text) of every data-set, and read from there (other ID line 4 text is ignored).
+4 (record 4, free text) of every data-set, and read from ID lines 3-5 (``averages: N`` or
+``averages N``; other text is ignored).
 The ASCII
 abscissa field is E13.5, so frequencies round-trip to 6 significant digits (relative 5e-6); the
 data fields are E20.11 (12 digits); binary 58b keeps all 16.
@@ -783,10 +784,11 @@ def read_uff(path: str | Path) -> Measurement:
     src = str(frfs[channels[0]][1].get("id2", "")).strip()
     source = src if src and src != "NONE" else str(path)
     n0, s0 = frfs[channels[0]]
-    id4 = str(s0.get("id4", "")).strip()
     averages = None
-    if id4.lower().startswith("averages:"):
-        averages = _averages(id4.partition(":")[2], f"{path}: data-set {n0} (type 58), record 4 (ID line 4)")
+    for record, key in ((3, "id3"), (4, "id4"), (5, "id5")):  # UFF 58 has no field for it: free-text ID lines
+        match = re.match(r"^\s*averages\b\s*[:=]?\s*(.*)$", str(s0.get(key, "")), re.IGNORECASE)
+        if match:
+            averages = _averages(match.group(1), f"{path}: data-set {n0} (type 58), record {record} (ID line {record})")
     return Measurement(
         2 * np.pi * freq,
         channels,

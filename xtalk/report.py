@@ -321,7 +321,7 @@ def summary_section(inp: Inputs) -> Section:
         rows.append(("diagnosis", "no measurement given: run with --measured FILE"))
     else:
         _, r = _measured_diagnosis(inp)
-        rows.append((f"diagnosis against {Path(inp.measured).name}", r.verdict))
+        rows.append((f"diagnosis against {Path(inp.measured).name}", _verdict_line(r)))
     return Section(
         "Summary",
         (
@@ -359,7 +359,7 @@ def paper_summary_section(inp: Inputs) -> Section:
             Text(
                 f"xtalk reproduces the paper's Tables 2-3 to within {dev_hz:.2f} Hz in peak frequency and "
                 f"{dev_pct:.1f} % in peak acceleration (horizontal sine drive e_d = 0.02 V). "
-                f'The "actual table" measurement, diagnosed from the basic case: {r.verdict}.'
+                f'The "actual table" measurement, diagnosed from the basic case: {_verdict_line(r)}.'
             ),
             Table(
                 ("case", "H peak (a_h_center)", "V peak (a_v_edge)", "worst cross-axis ratio, e_h drive"),
@@ -602,6 +602,12 @@ def validity_section(inp: Inputs) -> Section:
     )
 
 
+def _verdict_line(r) -> str:
+    """What a diagnosis named and its verdict, for a summary a test engineer reads in seconds."""
+    named = ", ".join(r.named) if r.named else "nothing"
+    return f"named {named}; verdict {r.verdict.replace('_', ' ')} ({r.verdict_text})"
+
+
 def _diagnosis_blocks(case: Case, target, r) -> tuple[Block, ...]:
     """Steps, gaps, ties, what remains, and the overlay of one diagnosis ``r`` of ``case`` against ``target``."""
     from . import diagnose
@@ -610,19 +616,17 @@ def _diagnosis_blocks(case: Case, target, r) -> tuple[Block, ...]:
         (
             str(k),
             s.effect,
-            "; ".join(f"{key.split('.', 1)[1]} = {_g(v)}" for key, v in s.parameters.items()),
+            "; ".join(f"{key.removeprefix('effects.')} = {_g(v)}" for key, v in s.parameters.items()),
             f"{s.gap_before_db:.2f}",
             f"{s.gap_after_db:.2f}",
             f"{s.delta_bic:.1f}",
         )
         for k, s in enumerate(r.steps, 1)
     )
-    comparison = tuple(
-        (g.channel, f"{g.gap_db:.2f}", f"{g.band_hz[0]:.0f}-{g.band_hz[1]:.0f}", g.kind) for g in r.initial
-    )
+    comparison = tuple((g.channel, f"{g.gap_db:.2f}", diagnose.format_band(g.band_hz), g.kind) for g in r.initial)
     blocks: list[Block] = [
-        Text(f"Diagnosis of case {case.name} against {target.source}: {r.verdict}."),
-        Table(("channel", "gap [dB RMS]", "band [Hz]", "kind"), comparison, "Comparison before any effect"),
+        Text(f"Diagnosis of case {case.name} against {target.source}: {r.verdict}. {r.verdict_text}"),
+        Table(("channel", "gap [dB]", "band", "kind"), comparison, "Comparison before any effect"),
     ]
     if rows:
         blocks.append(
@@ -758,7 +762,9 @@ def _actual_table_diagnosis(inp: Inputs):
     def run():
         measured = [r for r in paper.peak_table() if not r.case]
         target = diagnose.target_from_peaks(measured, str(paper.TABLES_FILE.name))
-        return target, diagnose.diagnose(inp.cases.get("basic", inp.case), target)
+        # the library's effects only: the paper's suspects are effects, and four numbers cannot tell the
+        # case's ~25 assumed values apart (any that lowers the pitch mode fits them)
+        return target, diagnose.diagnose(inp.cases.get("basic", inp.case), target, "effects")
 
     return inp.cached("actual_table", run)
 
@@ -777,7 +783,10 @@ def actual_table_section(inp: Inputs) -> Section:
                 "model's 60 Hz). It is not used in the calibration."
             ),
             Table(("row", "channel", "peak [Hz]", "peak [m/s²]"), rows),
-            Text("Diagnosed from the basic case by xtalk diagnose (the paper's §5.4 suspects a thicker film):"),
+            Text(
+                "Diagnosed from the basic case by xtalk diagnose --candidates effects (the paper's §5.4 suspects a "
+                "thicker film; four numbers cannot tell the case's assumed values apart):"
+            ),
             *blocks,
         ),
     )
