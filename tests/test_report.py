@@ -259,6 +259,7 @@ def test_cli_report_shows_progress_and_takes_measured(capsys, tmp_path):
     # the summary names the verdict of that same diagnosis; no folder of this machine is shown
     verdict = next(s for s in data["sections"] if s["title"] == "Summary")
     assert verdict["available"] and "<td>diagnosis against measured.csv</td><td>named oil_film_thickness" in page
+    assert data["summary"]["diagnosis against measured.csv"].startswith("named oil_film_thickness")
     pdf_text = " ".join(p.extract_text() for p in pypdf.PdfReader(data["pdf"]).pages)
     for text in (page, pdf_text):
         assert str(tmp_path) not in text and str(Path.cwd()) not in text
@@ -367,6 +368,7 @@ def test_paper_report_opens_with_the_summary(built):
     assert "named oil_film_thickness" in first.blocks[0].text  # the actual table's diagnosis verdict
     rows = next(b for b in first.blocks if isinstance(b, report.Table)).rows
     assert [r[0] for r in rows] == ["basic (case 1)", "AFL (case 2)", "OFT (case 3)"]
+    assert rep.data["summary"]["OFT (case 3)"]["V peak (a_v_edge)"] == rows[2][2]  # the same text in the JSON
 
 
 def test_reports_show_no_absolute_path(tmp_path):

@@ -364,6 +364,7 @@ def paper_summary_section(inp: Inputs) -> Section:
             Table(
                 ("case", "H peak (a_h_center)", "V peak (a_v_edge)", "worst cross-axis ratio, e_h drive"),
                 tuple(rows),
+                emphasis=True,
             ),
             Text(
                 "The nonlinear validity at the drive level is part of each case's report: "
@@ -850,7 +851,13 @@ def _build(
         if progress:
             progress(f"[{k}/{len(sections)}] {make.__name__.removesuffix('_section').replace('_', ' ')}")
         done.append(make(inp))
-    return Report(name, title, tuple(done), MappingProxyType(dict(data)))
+    data = dict(data)
+    for section in done[:1]:  # the summary's table also goes into the JSON, row label -> result(s)
+        for t in (b for b in section.blocks if isinstance(b, Table) and b.emphasis):
+            data["summary"] = {
+                row[0]: row[1] if len(row) == 2 else dict(zip(t.header[1:], row[1:], strict=True)) for row in t.rows
+            }
+    return Report(name, title, tuple(done), MappingProxyType(data))
 
 
 def case_report(case: Case, measured: Path | None = None, progress: Progress | None = None) -> Report:
