@@ -258,3 +258,24 @@ def test_h1_options_need_estimate_h1_and_contact_keeps_files(tmp_path, capsys):
     assert main(["frf", "--estimate", "h1", "--level", "30", "--averages", "2", "--csv", str(target)]) == 2
     assert "film contact" in capsys.readouterr().err
     assert target.read_text() == "kept"
+
+
+@pytest.mark.parametrize("sensor_noise", [0.0, 0.02])
+def test_hidden_parameter_deviation_is_diagnosed_from_virtual_data(paper_cases, sensor_noise):
+    # a 15 % heavier table inertia, hidden in a virtual random test on the nonlinear model at the
+    # paper's drive level, diagnosed with the full candidate set (effects and case keys)
+    basic = paper_cases["basic"]
+    hidden = basic.with_values({"table.inertia": 5.75})
+    channels = ["a_h_center/e_h", "a_v_edge/e_h", "a_v_edge/e_v", "i_v/e_v"]  # two sensors per drive: hold-out
+    r = _run(hidden, 1.0, channels=channels, resolution=0.5, fmin=5.0, sensor_noise=sensor_noise, seed=11)
+    d = diagnose.diagnose(basic, r.measurement)
+    assert d.named[0] == "table.inertia"
+    assert d.updated_case["table.inertia"] == pytest.approx(5.75, rel=RECOVERY)
+    assert d.steps[0].plausible and not d.steps[0].stand_in
+    if sensor_noise == 0.0:
+        assert d.named == ["table.inertia"] and d.verdict == "explained"
+    else:
+        # measured: a spurious sensor_cross_axis of 2.6e-4 (physically negligible: real transverse
+        # sensitivities are 1-5 %) absorbs part of the sensor noise, and the verdict stays partly_explained;
+        # what matters is that the first name and its value are right and nothing is "explained" wrongly
+        assert d.verdict in ("explained", "partly_explained")
