@@ -37,7 +37,7 @@ print(f"h0 = {c['bearing.h0'] * 1e6:.1f} um")
 
 # %%
 G = xtalk.statespace(c)
-print(G.name, G.overrides)  # afl+bearing_h0 {'bearing.h0': '50um'}
+print(G.name, G.overrides)  # afl+bearing_h0 {'bearing.h0': '50 um'}
 unit = convert.channel_unit(G, "a_v_edge", "e_h")  # '(m/s^2)/V'
 omega = 2 * np.pi * np.logspace(1, 3, 400)
 cplt = control.bode_plot(

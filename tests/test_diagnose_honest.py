@@ -304,3 +304,16 @@ def fx_ids():
     from xtalk import effects
 
     return set(effects.LIBRARY)
+
+
+def test_a_step_that_does_not_lower_the_held_out_gap_is_a_stand_in():
+    from xtalk.verdict import is_stand_in
+
+    # a genuine step: the held-out prediction follows the full fit (gaps in dB)
+    assert is_stand_in(before=3.0, held=0.09, full=0.08, noise_gap=0.08) is False
+    # a micro-step inside the slack of the shortfall rule (0.12 - 0.11 <= 0.5 * 0.01 + 0.1 * 0.1)
+    # that leaves the held-out gap where it was predicts nothing: a stand-in
+    assert is_stand_in(before=0.12, held=0.12, full=0.11, noise_gap=0.1) is True
+    assert is_stand_in(before=0.12, held=0.125, full=0.11, noise_gap=0.1) is True
+    assert is_stand_in(before=0.12, held=0.118, full=0.11, noise_gap=0.1) is False
+    assert is_stand_in(before=0.12, held=float("nan"), full=0.11, noise_gap=0.1) is None

@@ -107,6 +107,15 @@ def _existing_ancestor(option: str, path: Path) -> Path:
     return probe
 
 
+def _file_name(text: str) -> Path:
+    """An output file option: a path that names a file (``Path`` would drop a trailing ``/``)."""
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} ends with a path separator; expected a file name such as reports/m.csv"
+        )
+    return Path(text)
+
+
 def _check_outputs(args: argparse.Namespace) -> None:
     """Refuse an output path that cannot be written before anything is computed (nothing is lost)."""
     files = [(f"--{o}", getattr(args, o)) for o in ("csv", "uff") if getattr(args, o, None) is not None]
@@ -1318,8 +1327,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _common(p, out=False)
     dest = p.add_mutually_exclusive_group(required=True)
-    dest.add_argument("--csv", type=Path, help="write CSV (layout in docs/measurements.md, 'CSV layout')")
-    dest.add_argument("--uff", type=Path, help="write UFF data-sets 58 (.uff or .unv)")
+    dest.add_argument("--csv", type=_file_name, help="write CSV (layout in docs/measurements.md, 'CSV layout')")
+    dest.add_argument("--uff", type=_file_name, help="write UFF data-sets 58 (.uff or .unv)")
     p.add_argument("--noise", type=float, default=0.0, help="relative RMS of multiplicative complex noise (default 0)")
     p.add_argument(
         "--seed",

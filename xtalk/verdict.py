@@ -55,11 +55,14 @@ def is_stand_in(before: float, held: float, full: float, noise_gap: float) -> bo
     -------
     bool or None
         True when the prediction falls short of the full fit by more than STAND_IN_FRACTION of
-        the full fit's gain there (plus PREDICTION_SLACK of the noise); None without held-out data.
+        the full fit's gain there (plus PREDICTION_SLACK of the noise), or when it does not lower the
+        held-out gap at all (a step that predicts nothing it did not see explains nothing, however
+        small the slack); None without held-out data.
     """
     if math.isnan(held):
         return None
-    return bool(held - full > STAND_IN_FRACTION * max(before - full, 0.0) + PREDICTION_SLACK * noise_gap)
+    short = held - full > STAND_IN_FRACTION * max(before - full, 0.0) + PREDICTION_SLACK * noise_gap
+    return bool(short or held >= before)
 
 
 def describe(s: Step) -> str:
