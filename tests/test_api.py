@@ -123,7 +123,7 @@ def test_wrong_types_name_the_accepted_ones(afl):
         timedomain.check(g, 60.0)
     with pytest.raises(TypeError, match="info: got StateSpace"):
         summary.info(g)
-    with pytest.raises(ValueError, match="discrete-time"):
+    with pytest.raises(TypeError, match="discrete-time"):
         frequency.frf(control.c2d(g, 1e-4), np.array([100.0]))
 
 

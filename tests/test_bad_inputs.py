@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xtalk import budget, case, measurement, paper
+from xtalk import budget, case, measurement, paper, validate
 from xtalk.cli import main
 from xtalk.errors import InputError
 
@@ -417,3 +417,14 @@ def test_the_non_finite_culprit_is_the_key_that_matters_not_the_most_extreme():
     with pytest.raises(InputError, match=r"^Case.with_values: .*bearing\.capillary_radius = 1e-80 m") as err:
         validate.require_finite_model(bad)
     assert "table.mass" not in str(err.value)
+
+
+def test_the_culprit_reference_is_the_shipped_basic_not_a_local_one(tmp_path, monkeypatch):
+    # a user's ./cases/basic.toml with the bad value must not become the reference it is compared with
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "cases").mkdir()
+    text = (case.CASES_DIR / "basic.toml").read_text()
+    (tmp_path / "cases" / "basic.toml").write_text(text.replace("value = 0.186442, unit", "value = 1e-300, unit"))
+    bad = case.load("basic")  # the local one, by the search path
+    with pytest.raises(InputError, match=r"bearing\.capillary_radius"):
+        validate.require_finite_model(bad)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from xtalk import candidates as cand
-from xtalk import case, diagnose, fitting, measurement, plots
+from xtalk import case, diagnose, fitting, measurement, paper, plots
 from xtalk.cli import main
 from xtalk.errors import InputError
 from xtalk.measurement import synthesize
@@ -317,3 +317,85 @@ def test_a_step_that_does_not_lower_the_held_out_gap_is_a_stand_in():
     assert is_stand_in(before=0.12, held=0.125, full=0.11, noise_gap=0.1) is True
     assert is_stand_in(before=0.12, held=0.118, full=0.11, noise_gap=0.1) is False
     assert is_stand_in(before=0.12, held=float("nan"), full=0.11, noise_gap=0.1) is None
+
+
+# --- inputs the diagnosis would otherwise ignore or fail on (review findings) ----------------
+
+
+def _peak_file(tmp_path, lines, header="row,case,input,channel,freq_hz,accel_mps2,drive_V"):
+    path = tmp_path / "peaks.csv"
+    path.write_text("\n".join([header, *lines]) + "\n")
+    return path
+
+
+def test_peak_of_a_channel_zero_by_symmetry_is_refused(tmp_path, capsys):
+    path = _peak_file(tmp_path, ["lab,,e_h,a_h_center,60,4.5,0.02", "lab,,e_v,a_h_center,60,0.5,0.02"])
+    assert main(["diagnose", "--measured", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "a_h_center/e_v" in err and "zero by symmetry" in err and "Traceback" not in err
+
+
+def test_peak_table_with_spaced_header_is_read_like_the_readers_do(tmp_path):
+    path = _peak_file(
+        tmp_path,
+        ["lab, , e_h, a_h_center, 60, 4.5, 0.02", "lab, , e_h, a_v_edge, 50, 2.2, 0.02"],
+        header="row, case, input, channel, freq_hz, accel_mps2, drive_V",
+    )
+    target = diagnose.load_target(path)
+    assert target.kind == "peaks" and len(target.channels) == 2
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--noise", "0.01"], "--noise 0.01 apply to a measured FRF"),
+        (["--averages", "3"], "--averages 3 apply to a measured FRF"),
+    ],
+)
+def test_noise_options_with_a_peak_table_are_refused(tmp_path, capsys, extra, needle):
+    path = _peak_file(tmp_path, ["lab,,e_h,a_h_center,60,4.5,0.02", "lab,,e_h,a_v_edge,50,2.2,0.02"])
+    assert main(["diagnose", "--measured", str(path), "--out", str(tmp_path / "o"), *extra]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_frf_options_that_would_be_ignored_are_refused(tmp_path, capsys, basic):
+    path = tmp_path / "m.csv"
+    measurement.write_csv(measurement.synthesize(basic, 2 * np.pi * np.linspace(20, 150, 60), noise=0.01, seed=2), path)
+    for extra, needle in (
+        (["--row", "lab"], "is a measured FRF, not a peak table"),
+        (["--averages", "8"], "needs the coherence of each point"),
+        (["--averages", "8", "--noise", "0.01"], "both set the noise"),
+    ):
+        assert main(["diagnose", "--measured", str(path), "--out", str(tmp_path / "o"), *extra]) == 2
+        assert needle in capsys.readouterr().err, extra
+
+
+def test_rows_given_from_python_pick_the_measurement_row_like_a_file():
+    rows = paper.peak_table()
+    target = diagnose.as_target(rows)
+    assert {r.row for r in rows if not r.case} == {"actual table"}
+    assert target.kind == "peaks" and len(target.channels) == 2
+
+
+def test_no_hold_out_possible_is_consistent_not_a_false_bound(basic):
+    # one channel on 12 points: nothing to hold out; the right key, recovered, must not be called a stand-in
+    hidden = basic.with_values({"table.inertia": 5.9})
+    m = measurement.synthesize(
+        hidden, 2 * np.pi * np.linspace(60, 120, 12), channels=[("a_v_edge", "e_h")], noise=0.01, seed=1
+    )
+    d = diagnose.diagnose(basic, m, noise=0.01)
+    assert d.named == ["table.inertia"]
+    assert d.updated_case["table.inertia"] == pytest.approx(5.9, rel=RECOVERY_REL)
+    assert d.verdict == "partly_explained" and "could not be validated" in d.verdict_text
+    assert "bound" not in d.verdict_text
+
+
+def test_a_value_set_for_the_run_stays_a_suspect(basic):
+    assert "table.inertia" in cand.suspect_keys(basic.with_values({"table.inertia": 5.5}, source="--set"))
+
+
+def test_explicit_candidates_are_fitted_or_refused_never_dropped(basic):
+    with pytest.raises(InputError, match=r"geometry\.force_line_shift"):
+        cand.build(basic, ["geometry.force_line_shift"])  # zero, no range
+    with pytest.raises(InputError, match="fit already"):
+        cand.build(basic, ["force_height", "geometry.force_height"])

@@ -232,7 +232,12 @@ def test_validity_and_diagnosis_sections(built):
     validity = sections["Nonlinear validity envelope"]
     assert validity.available
     table = next(b for b in validity.blocks if isinstance(b, report.Table))
-    assert [r[0] for r in table.rows] == [f"{f:g}" for f in report.VALIDITY_FREQS_HZ]
+    shown = [float(r[0]) for r in table.rows]
+    assert set(report.VALIDITY_FREQS_HZ) <= set(shown) and shown == sorted(shown)
+    # each sensor peak and its flanks are checked too (where a hardening resonance is worst)
+    for p in summary.bode(case.load("basic"))[0]["peaks"].values():
+        assert round(p["freq_hz"], 1) in shown
+        assert round(p["freq_hz"] * (1 + report.VALIDITY_FLANK), 1) in shown
     # at the paper's drive (level 1) the linearisation holds to 1 % away from resonance, so the
     # 1 % level is above 1 at 30 Hz (an honest number from xtalk.timedomain, not a placeholder)
     assert table.rows[0][1].startswith(">") or float(table.rows[0][1]) > 1.0
@@ -349,7 +354,7 @@ def test_case_report_opens_with_the_summary(built):
         b for b in rep.sections[CASE_TITLES.index("Nonlinear validity envelope")].blocks if isinstance(b, report.Table)
     )
     lin = cells["linear model at the drive level e_d = 0.02 V"]
-    assert lin.startswith("valid: largest amplitude error ") and "over 8 frequencies 30-150 Hz" in lin
+    assert lin.startswith("valid: largest amplitude error ") and re.search(r"over \d+ frequencies 30-150 Hz", lin)
     v1 = min(float(r[1]) for r in validity.rows if not r[1].startswith(">"))
     assert f"the error passes 1 % from {v1:.3g} x the drive level" in lin
     assert cells["diagnosis"] == "no measurement given: run with --measured FILE"

@@ -188,7 +188,7 @@ def effect_candidate(case: Case, eid: str) -> Candidate:
 
 
 def suspect_keys(case: Case) -> list[str]:
-    """Numeric case keys whose source says assumed or calibrated, in schema order.
+    """Numeric case keys whose source says assumed or calibrated (or set for this run), in schema order.
 
     Parameters
     ----------
@@ -201,11 +201,12 @@ def suspect_keys(case: Case) -> list[str]:
         Dotted keys, outside ``analysis.*``, ``drive.*`` and ``effects.*``.
     """
     out = []
+    overridden = dict(case.overrides)  # a value the user set for this run is an assumption too
     for key, v in case.values.items():
         if key.startswith(EXCLUDED_PREFIXES) or isinstance(v.si, str):
             continue
         src = v.source.strip().lower()
-        if src.startswith("assumed") or "calibrated" in src:
+        if src.startswith("assumed") or "calibrated" in src or key in overridden:
             out.append(key)
     return out
 
@@ -290,5 +291,17 @@ def build(case: Case, which: str | Sequence[str] = "all") -> list[Candidate]:
                 f"--effects: {bad} cannot be fitted; expected numeric keys outside analysis.* and drive.*."
             )
     covered = set().union(*(_effect_keys(case, e) for e in eids)) if eids else set()
+    if not isinstance(which, str):  # ids the user named are fitted, or refused with the reason: never dropped
+        clash = [k for k in keys if k in covered]
+        if clash:
+            raise InputError(
+                f"--effects: {clash} are what the named effect(s) {eids} fit already; expected one of the two."
+            )
+        spanless = [k for k in keys if parameter_candidate(case, k) is None]
+        if spanless:
+            raise InputError(
+                f"--effects: {spanless} are zero in case {case.name} and have no documented range to fit within; "
+                "expected keys with a non-zero value, or the effect that stands for them (xtalk effects)."
+            )
     params = [c for k in keys if k not in covered and (c := parameter_candidate(case, k)) is not None]
     return [effect_candidate(case, e) for e in eids] + params

@@ -484,6 +484,7 @@ def _frf_h1(args: argparse.Namespace) -> int:
         fmax=args.fmax,
         sensor_noise=0.0 if args.sensor_noise is None else args.sensor_noise,
         seed=args.seed,
+        force=args.force_large,
     )
     m = r.measurement
     path, fmt = _write_measurement(args, m)
@@ -694,6 +695,12 @@ def cmd_export(args: argparse.Namespace) -> int:
                 f"xtalk export: give --format {'|'.join(export.FORMATS)} (or an --out FILE ending in one of them)."
             )
         fmt = suffix
+    elif args.out is not None and args.out.suffix.lstrip(".").lower() in export.FORMATS:
+        if args.out.suffix.lstrip(".").lower() != fmt:
+            raise InputError(
+                f"xtalk export: --out {args.out} ends in {args.out.suffix}, but --format is {fmt}; expected an --out "
+                f"ending in .{fmt} (or drop --format: the suffix chooses it)."
+            )
     c = _load(args)
     out = args.out if args.out is not None else _outdir(args, c.label) / f"{c.label}.{fmt}"
     path = export.export(c, fmt, out)
@@ -1483,7 +1490,8 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         print(
             "xtalk: error: out of memory; expected a smaller size: --points, analysis.points (--set analysis.points=N), "
-            "--param ...:N, --samples, or check --points/--freqs/--levels.",
+            "--param ...:N, --samples, check --points/--freqs/--levels, or frf --estimate h1 --resolution/--duration/"
+            "--averages.",
             file=sys.stderr,
         )
         return 2
@@ -1509,6 +1517,13 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"xtalk: error: could not read or write {exc.filename or ''}: {exc.strerror or exc}. "
             "Check the free space and the path given with --out or --case.",
+            file=sys.stderr,
+        )
+        return 1
+    except Exception as exc:  # anything else is ours: one paragraph, not a traceback
+        print(
+            f"xtalk: error: internal failure ({type(exc).__name__}: {exc}). Please report this with the command line "
+            "and case file.",
             file=sys.stderr,
         )
         return 1

@@ -118,7 +118,7 @@ def as_linear(source: Case | Plant | Linear | control.StateSpace, what: str = "m
         return linearize(as_plant(source, what))
     if _is_statespace(source):
         if not source.isctime():
-            raise ValueError(f"{what}: the StateSpace is discrete-time (dt={source.dt}); expected a continuous one.")
+            raise TypeError(f"{what}: the StateSpace is discrete-time (dt={source.dt}); expected a continuous one.")
         units = signal_units(source)
         outputs = tuple(source.output_labels)
         return Linear(

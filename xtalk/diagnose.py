@@ -52,6 +52,8 @@ from .discrepancy import (
     load_target,
     model_response,
     n_residuals,
+    pick_rows,
+    refuse_frf_options,
     residual,
     target_from_frf,
     target_from_peaks,
@@ -349,8 +351,8 @@ def as_target(measured: Any, row: str | None = None, noise: float | None = None,
     if isinstance(measured, (str, Path)):
         return load_target(Path(measured), row, noise, averages)
     if isinstance(measured, Sequence) and measured and all(hasattr(r, "accel_mps2") for r in measured):
-        rows = [r for r in measured if row is None or r.row == row]
-        return target_from_peaks(rows, "peak table")
+        refuse_frf_options("peak table", noise, averages)
+        return target_from_peaks(pick_rows(list(measured), row, "peak table"), "peak table")
     raise TypeError(
         f"diagnose: measured is a {type(measured).__name__}; expected a Measurement, a Target, peak-table rows "
         "(xtalk.paper.PeakRow) or a path to a measured file."
@@ -562,7 +564,7 @@ def _relabel(original: Case, updated: Case, source: str, fixed: set[str]) -> Cas
         if v.file == "diagnose":
             why = "effect default, not fitted (xtalk diagnose)" if key in fixed else source
             new[key] = Value(v.si, v.unit, why, "xtalk diagnose", v.given)
-    return Case(original.name, original.title, original.chain, MappingProxyType(new))
+    return Case(original.name, original.title, original.chain, MappingProxyType(new), updated.overrides)
 
 
 def _step(c: cand.Candidate, r: dict, final: dict[str, float], noise_gap: float) -> Step:

@@ -123,6 +123,7 @@ def summary(result: Diagnosis, updated_path: str | None = None) -> dict:
                 "holdout_informative_folds": list(s.holdout_informative),
                 "delta_bic": s.delta_bic,
                 "ambiguous_with": s.ambiguous,
+                "candidates": s.candidates,  # every candidate of this round: effect, chi2, bic, parameters
             }
             for s in result.steps
         ],

@@ -57,6 +57,8 @@ __all__ = [
     "load_target",
     "model_response",
     "n_residuals",
+    "pick_rows",
+    "refuse_frf_options",
     "residual",
     "target_from_frf",
     "target_from_peaks",
@@ -193,6 +195,15 @@ def target_from_frf(
         raise InputError(f"{where}: the FRF has exact zeros; expected non-zero responses on every channel.")
     if noise is not None and not (math.isfinite(noise) and noise > 0):
         raise InputError(f"--noise {noise!r}: expected a positive relative noise level, e.g. 0.01 for 1 %.")
+    if noise is not None and averages is not None:
+        raise InputError(
+            f"{where}: --noise {noise!r} and --averages {averages!r} both set the noise; expected one of them."
+        )
+    if averages is not None and meas.coherence is None:
+        raise InputError(
+            f"{where}: --averages {averages!r} needs the coherence of each point, which this file does not carry; "
+            "expected a file with coherence (a :coh column or UFF function type 6), or --noise instead."
+        )
     n_avg = averages if averages is not None else getattr(meas, "averages", None)
     if n_avg is not None and (isinstance(n_avg, bool) or int(n_avg) != n_avg or n_avg < 1):
         raise InputError(f"--averages {n_avg!r}: expected a whole number of averages >= 1.")
@@ -322,33 +333,70 @@ def load_target(path: Path, row: str | None = None, noise: float | None = None, 
         raise InputError(
             f"--measured {path}: no such file; expected a measured FRF (CSV or UFF type 58) or a peak table."
         )
-    head = ""
-    if path.suffix.lower() == ".csv":
-        lines = [
-            ln
-            for ln in path.read_text(encoding="utf-8-sig", errors="replace").splitlines()
-            if ln.strip() and not ln.startswith("#")
-        ]
-        head = lines[0].lstrip("\ufeff") if lines else ""
-    if head.startswith("row,case,input,channel"):
-        rows = paper.peak_table(path)
-        labels = sorted({r.row for r in rows if not r.case}) if row is None else [row]
-        if row is None and len(labels) != 1:
-            raise InputError(
-                f"--measured {path}: the table has measurement rows {labels}; expected one, choose it with --row."
-            )
-        chosen = [r for r in rows if r.row == labels[0]]
-        if not chosen:
-            raise InputError(f"--row {row!r}: no such row in {path}; expected one of {sorted({r.row for r in rows})}.")
-        return target_from_peaks(chosen, str(path))
+    if path.suffix.lower() == ".csv" and measurement.is_peak_table(path):
+        refuse_frf_options(str(path), noise, averages)
+        return target_from_peaks(pick_rows(paper.peak_table(path), row, str(path)), str(path))
+    if row is not None:
+        raise InputError(f"--row {row!r}: {path} is a measured FRF, not a peak table; expected no --row.")
     return target_from_frf(measurement.load(path), noise, averages, f"--measured {path}")
+
+
+def refuse_frf_options(where: str, noise: float | None, averages: int | None) -> None:
+    """Refuse noise options given with a peak table, which would otherwise be ignored.
+
+    Parameters
+    ----------
+    where : str
+        The table, named in the message.
+    noise : float or None
+        ``--noise`` [1].
+    averages : int or None
+        ``--averages`` [1].
+
+    """
+    given = [f"--{name} {v!r}" for name, v in (("noise", noise), ("averages", averages)) if v is not None]
+    if given:
+        raise InputError(
+            f"{where}: {' and '.join(given)} apply to a measured FRF; a peak table's noise is an assumption "
+            "(its resolution, xtalk.discrepancy.PEAK_FREQ_SIGMA_HZ and PEAK_AMP_SIGMA); expected neither."
+        )
+
+
+def pick_rows(rows: Sequence[Any], row: str | None, where: str) -> list[Any]:
+    """The rows of one measurement row of a peak table: ``row``, else the table's only measurement row.
+
+    Parameters
+    ----------
+    rows : sequence of xtalk.paper.PeakRow
+        Every row of the table.
+    row : str or None
+        Row label (``--row``); None picks the only row that models no case.
+    where : str
+        The table, named in messages.
+
+    Returns
+    -------
+    list of xtalk.paper.PeakRow
+        The chosen rows.
+
+    """
+    labels = sorted({r.row for r in rows if not r.case}) if row is None else [row]
+    if row is None and len(labels) != 1:
+        raise InputError(f"{where}: the table has measurement rows {labels}; expected one, choose it with --row.")
+    chosen = [r for r in rows if r.row == labels[0]]
+    if not chosen:
+        raise InputError(f"--row {row!r}: no such row in {where}; expected one of {sorted({r.row for r in rows})}.")
+    return chosen
 
 
 # --- model against target --------------------------------------------------------------------
 
 
 def check_band(case: Case, target: Target) -> None:
-    """Refuse measured peaks outside the case's analysis band, where the model's peaks are not searched.
+    """Refuse measured peaks the model cannot be compared with.
+
+    Peaks outside the analysis band, or of a channel that is zero by symmetry
+    (:func:`xtalk.frequency.structural_zeros`), have no model peak to pair with.
 
     Parameters
     ----------
@@ -360,6 +408,17 @@ def check_band(case: Case, target: Target) -> None:
     """
     if target.kind != "peaks":
         return
+    from .frequency import grid, structural_zeros
+
+    lin = linearize(assemble(case))
+    zero = structural_zeros(lin, frf(lin, grid(case)))
+    for o, i in target.channels:
+        if o in lin.outputs and i in lin.inputs and zero[lin.output(o), lin.input(i)]:
+            raise InputError(
+                f"{target.source}: a peak of {o}/{i}, a channel that is zero by symmetry in case {case.name} (no "
+                "coupling, so no peak to compare); expected peaks of channels the model couples, or a case whose "
+                "geometry couples it (e.g. an offset force line or base bearing)."
+            )
     lo, hi = case["analysis.fmin"], case["analysis.fmax"]
     out = [(f"{o}/{i}", f) for (o, i), f in zip(target.channels, target.peak_freq_hz, strict=True) if not lo <= f <= hi]
     if out:

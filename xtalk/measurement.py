@@ -105,6 +105,7 @@ __all__ = [
     "OUTPUT_UNITS",
     "UNIT_SPELLINGS",
     "Measurement",
+    "is_peak_table",
     "load",
     "load_any",
     "parse_channels",
@@ -884,7 +885,15 @@ def write_uff(m: Measurement, path: str | Path, binary: bool = False) -> Path:
 # ----------------------------------------------------------------------------------------- any
 
 
-def _is_peak_table(path: Path) -> bool:
+def is_peak_table(path: Path) -> bool:
+    """True if a file's first non-comment line is a peak-table header (``row,case,...``, spaces allowed).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    """
     for ln in _read_text(path).splitlines():
         if ln.strip() and not ln.lstrip().startswith("#"):
             return ln.replace(" ", "").startswith("row,case,")
@@ -922,7 +931,7 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
 
     """
     path = Path(path)
-    if path.suffix.lower() != ".csv" or not _is_peak_table(path):
+    if path.suffix.lower() != ".csv" or not is_peak_table(path):
         return load(path)
     return peak_table(path)
 

@@ -539,9 +539,29 @@ def modes_section(inp: Inputs) -> Section:
     )
 
 
-#: Drive frequencies [Hz] and levels (multiples of e_d) of the report's nonlinear check.
+#: Drive frequencies [Hz] and levels (multiples of e_d) of the report's nonlinear check: a coarse
+#: grid (clipped to the case's band) plus each sensor peak and its flanks, where the hardening of a
+#: lightly damped resonance makes the error largest (OFT at the paper's drive: 7 % at 60.5 Hz).
 VALIDITY_FREQS_HZ = (30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 150.0)
 VALIDITY_LEVELS = (1.0, 5.0, 10.0, 20.0)
+#: Flanks checked either side of each peak, relative to its frequency [1] (about one half-power
+#: bandwidth of the ζ ≈ 0.02 pitch mode).
+VALIDITY_FLANK = 0.017
+
+
+def _validity_freqs(inp: Inputs) -> tuple[float, ...]:
+    """The check's frequencies [Hz]: the coarse grid in the band, the peaks and their flanks."""
+    c = inp.case
+    bode, _ = inp.cached(f"bode:{c.name}", lambda: summary.bode(c))
+    lo, hi = c["analysis.fmin"], c["analysis.fmax"]
+    freqs = {f for f in VALIDITY_FREQS_HZ if lo <= f <= hi}
+    for p in bode["peaks"].values():
+        if p["freq_hz"] is not None:
+            for x in (1 - VALIDITY_FLANK, 1.0, 1 + VALIDITY_FLANK):
+                f = round(p["freq_hz"] * x, 1)
+                if lo <= f <= hi:
+                    freqs.add(f)
+    return tuple(sorted(freqs))
 
 
 def _validity(inp: Inputs):
@@ -549,7 +569,7 @@ def _validity(inp: Inputs):
     from . import timedomain
 
     c = inp.case
-    return inp.cached(f"check:{c.name}", lambda: timedomain.check(c, VALIDITY_FREQS_HZ, VALIDITY_LEVELS, spot=False))
+    return inp.cached(f"check:{c.name}", lambda: timedomain.check(c, _validity_freqs(inp), VALIDITY_LEVELS, spot=False))
 
 
 def validity_section(inp: Inputs) -> Section:
@@ -570,7 +590,7 @@ def validity_section(inp: Inputs) -> Section:
             f"{min(p.min_gap_m for p in result.by_frequency(f) if p.min_gap_m == p.min_gap_m) * 1e6:.1f}",
             ", ".join(f"{p.level:g}" for p in result.by_frequency(f) if p.contact) or "none",
         )
-        for f in VALIDITY_FREQS_HZ
+        for f in result.freqs_hz
     )
     contacts = result.contacts
     return Section(

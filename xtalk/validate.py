@@ -114,9 +114,9 @@ def require_finite_model(case: Case, where: str | None = None, reference: Case |
     if model_is_finite(case):
         return
     if reference is None:
-        from .case import load
+        from .case import CASES_DIR, load
 
-        reference = load("basic")
+        reference = load(CASES_DIR / "basic.toml")  # the shipped one: a user's ./cases/basic.toml may be the culprit
     keys = culprits(case, reference)
     detail = ", ".join(f"{k} = {_given(case.values, k)} (basic: {_given(reference.values, k)})" for k in keys)
     origin = where or ", ".join(sorted({case.values[k].file for k in keys})) or case.chain[-1]

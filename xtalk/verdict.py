@@ -124,14 +124,23 @@ def verdict(target: Target, steps: list[Step], quiet0: bool, hold_quiet: bool, s
             f"Consistent with {', '.join(describe(s) for s in steps)}; {gap} (amplitude), but a peak table "
             "leaves no data to validate it (its noise is an assumption): measure the FRF to confirm."
         )
+    if all(s.stand_in is None for s in steps) and all(s.plausible for s in steps):
+        # nothing could be held out (e.g. one channel on few points): like a peak table, consistent at best
+        return "partly_explained", (
+            f"Consistent with {', '.join(describe(s) for s in steps)}; {gap}, but the data leave nothing to hold "
+            f"out ({scheme}), so it could not be validated: measure more channels or frequencies to confirm."
+        )
     good = [s for s in steps if s.validated]
     weak = [s for s in steps if not s.validated]
-    why = "; ".join(
-        f"{s.effect} is a stand-in (held-out gap {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB)"
-        if s.stand_in
-        else f"{s.effect} sits at a bound of its range"
-        for s in weak
-    )
+
+    def reason(s) -> str:
+        if s.stand_in:
+            return f"{s.effect} is a stand-in (held-out gap {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB)"
+        if not s.plausible:
+            return f"{s.effect} sits at a bound of its range"
+        return f"{s.effect} could not be checked on held-out data"
+
+    why = "; ".join(reason(s) for s in weak)
     hold = f"held-out gap ({scheme}) {steps[-1].holdout_gap_db:.2f} dB"
     # the share of the gap the validated steps close (stand-ins' share does not count)
     closed = sum(s.gap_before_db - s.gap_after_db for s in good) / steps[0].gap_before_db

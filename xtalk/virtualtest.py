@@ -62,6 +62,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import budget
 from .case import Case
 from .errors import InputError
 from .integrator import POLE_OVERSAMPLING, periodic_start, simulate, stepper
@@ -80,6 +81,10 @@ OVERLAP = 0.5
 RESOLUTION_HZ = 0.25
 #: Default number of averages [1].
 AVERAGES = 60
+#: Measured cost of the integrator (tests/benchmarks/bench_virtualtest.py: one record of 2010 steps
+#: 0.26 s, 30 records at once 0.45 s): per step [s] and per step and run [s], for the size check.
+STEP_SECONDS = 1.3e-4
+STEP_SECONDS_PER_RUN = 7.5e-6
 #: Default segments per simulated record (records = ceil(averages / this)) [1].
 SEGMENTS_PER_RECORD = 4
 #: The drive extends this many lines beyond the analysis band on each side, so that no returned line
@@ -229,6 +234,7 @@ def random_test(
     sensor_noise: float = 0.0,
     seed: int = 0,
     records: int | None = None,
+    force: bool = False,
 ) -> RandomTest:
     """Run a virtual random-vibration test on the nonlinear model and estimate H1 and coherence.
 
@@ -255,6 +261,9 @@ def random_test(
         Seed of ``numpy.random.default_rng``; the same arguments give identical data [1].
     records : int, optional
         Independent records per input simulated side by side (default ``ceil(averages / 4)``) [1].
+
+    force : bool
+        Go ahead even when the memory or time estimate exceeds the budget (``--force-large``).
 
     Returns
     -------
@@ -328,6 +337,15 @@ def random_test(
     inputs = tuple(dict.fromkeys(i for _, i in chans))
     outs = tuple(dict.fromkeys(o for o, _ in chans))
     runs = len(inputs) * records
+    # before allocating: the drive, the states and the records of every run, about three copies each
+    n_bytes = 3 * 8 * total_n * runs * (2 + lin.A.shape[0] + len(outs))
+    seconds = 2 * total_n * (STEP_SECONDS + STEP_SECONDS_PER_RUN * runs)
+    budget.require(
+        f"--averages {averages} --resolution {resolution:g} (a random test of {total_n} steps x {runs} runs)",
+        n_bytes,
+        seconds,
+        force,
+    )
     rng = np.random.default_rng(seed)
     drive_rms = level * float(case["drive.level"])
     signal = random_drive(rng, runs, total_n, dt, (f_lo, f_hi), drive_rms)
