@@ -399,3 +399,9 @@ def test_explicit_candidates_are_fitted_or_refused_never_dropped(basic):
         cand.build(basic, ["geometry.force_line_shift"])  # zero, no range
     with pytest.raises(InputError, match="fit already"):
         cand.build(basic, ["force_height", "geometry.force_height"])
+
+
+def test_effects_and_candidates_together_are_refused(capsys):
+    argv = ["diagnose", "--measured", "paper:tsukui2010", "--effects", "force_height", "--candidates", "all"]
+    assert main(argv) == 2
+    assert "both choose the candidates" in capsys.readouterr().err

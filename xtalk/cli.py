@@ -598,10 +598,14 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
         budget.check_frequencies(
             f"--measured {args.measured}: its", target.omega.size, args.force_large, budget.DIAGNOSIS_EVALUATIONS
         )
+    if args.effects and args.candidates is not None:
+        raise InputError(
+            f"--effects {args.effects} and --candidates {args.candidates} both choose the candidates; expected one."
+        )
     if args.effects:
         chosen: str | list[str] = [e.strip() for e in args.effects.split(",") if e.strip()]
     else:
-        chosen = args.candidates
+        chosen = args.candidates or "all"
     progress = None if args.json else (lambda text: print(f"  {text}", file=sys.stderr, flush=True))
     result = diagnose.diagnose(c, target, chosen, progress=progress)
     out = args.out if args.out is not None else _outdir(args, c.label) / "diagnosis"
@@ -1274,7 +1278,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--candidates",
         choices=("effects", "parameters", "all"),
-        default="all",
+        default=None,
         help="what may explain the gap: library effects, deviations of the case's assumed or calibrated values, "
         "or both (default all)",
     )
