@@ -473,17 +473,18 @@ def _peak_values(case: Case, target: Target) -> tuple[np.ndarray, np.ndarray]:
     1/400 of a grid step, far below a peak table's resolution), not a sequential golden section:
     the diagnosis evaluates this hundreds of times.
     """
-    from .frequency import ZERO_CHANNEL_REL, grid
+    from .frequency import grid, structural_zeros
 
     # all inputs kept: a channel zero by symmetry is recognised against the output's other inputs
     lin = _channel_model(linearize(assemble(case)), target.channels, all_inputs=True)
     w = grid(case)
     h = frf(lin, w)
+    zero = structural_zeros(lin, h)  # the one definition, on the outputs the table measures
     f, a = [], []
     for o, i in target.channels:
         out, inp = lin.output(o), lin.input(i)
         mag = np.abs(h[:, out, inp])
-        if mag.max() <= ZERO_CHANNEL_REL * np.abs(h[:, out, :]).max():
+        if zero[out, inp]:
             f.append(math.nan)
             a.append(0.0)
             continue
