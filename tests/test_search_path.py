@@ -136,3 +136,12 @@ def test_version_option(capsys):
         main(["--version"])
     assert exit_info.value.code == 0
     assert capsys.readouterr().out.strip() == f"xtalk {__version__}"
+
+
+def test_values_an_effect_derives_are_not_listed_as_overrides():
+    from xtalk import model
+
+    c = case.load("basic").with_values({"effects.oil_film_thickness.h0": 55e-6})
+    plant = model.assemble(c)  # the effect sets bearing.h0 on the plant's case
+    assert plant.case["bearing.h0"] == pytest.approx(55e-6, rel=1e-12)
+    assert [k for k, _ in plant.case.overrides] == ["effects.oil_film_thickness.h0"]

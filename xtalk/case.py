@@ -240,7 +240,9 @@ class Case:
         """
         return self.values[key].si
 
-    def with_values(self, overrides: Mapping[str, float | str], source: str = "Case.with_values") -> Case:
+    def with_values(
+        self, overrides: Mapping[str, float | str], source: str = "Case.with_values", record: bool = True
+    ) -> Case:
         """A new case with some values replaced.
 
         Parameters
@@ -250,6 +252,9 @@ class Case:
             of the key's units exactly as in case files (``"52um"``, ``"52 um"``, ``"0.052 mm"``).
         source : str
             Recorded as the values' source and named in error messages.
+        record : bool
+            List the values in :attr:`overrides` (titles, output folders); False for values the
+            model derives itself (an effect's overrides in :func:`xtalk.model.assemble`).
 
         Returns
         -------
@@ -272,7 +277,7 @@ class Case:
             si = _check(key, spec, value, source)
             shown = display(si, spec.unit)
             new[key] = Value(si, spec.unit, source, source, shown)
-            if source != "effect":  # values an effect derives (model.assemble) are not the user's overrides
+            if record:
                 changed.pop(key, None)  # a key set twice is shown once, at its latest position and value
                 changed[key] = shown
         _check_relations(new, source)

@@ -334,7 +334,7 @@ def assemble(case: Case) -> Plant:
         if effect.overrides is not None:
             overrides.update(effect.overrides(case, params))
     if overrides:
-        case = case.with_values(overrides, source="effect")
+        case = case.with_values(overrides, source="effect", record=False)
     p = pad(case)
     h0 = case["bearing.h0"]
     c_pair = 2.0 * case["bearing.damping"]

@@ -8,7 +8,7 @@ from . import bearing
 from .case import Case
 from .convert import as_plant
 from .frequency import ZERO_REASON, Peak, crosstalk, frf, grid, peaks
-from .model import Plant, linearize, matrices
+from .model import Linear, Plant, linearize, matrices
 from .modes import modes
 
 __all__ = ["PAPER_FORCE_N", "bode", "crosstalk_summary", "info", "modes_summary", "nominal_force", "peak_entry"]
@@ -104,6 +104,15 @@ def peak_entry(p: Peak) -> dict:
     return {"freq_hz": p.freq_hz, "accel_mps2": p.amplitude, "zero_by_symmetry": False}
 
 
+def _on_grid(model: Case | Plant, what: str) -> tuple[Case, Linear, np.ndarray, np.ndarray]:
+    """The case, its linear model, the analysis grid [rad/s] and the FRF on it."""
+    plant = as_plant(model, what)
+    case = model if isinstance(model, Case) else plant.case
+    lin = linearize(plant)
+    omega = grid(case)
+    return case, lin, omega, frf(lin, omega)
+
+
 def bode(model: Case | Plant) -> tuple[dict, dict]:
     """Peak table under horizontal drive (and vertical drive) plus the arrays to plot.
 
@@ -118,11 +127,7 @@ def bode(model: Case | Plant) -> tuple[dict, dict]:
         The ``xtalk bode --json`` contract, and the arrays the figures need.
 
     """
-    plant = as_plant(model, "bode")
-    case = model if isinstance(model, Case) else plant.case
-    lin = linearize(plant)
-    omega = grid(case)
-    h = frf(lin, omega)
+    case, lin, omega, h = _on_grid(model, "bode")
     e_d = case["drive.level"]
     pk = peaks(lin, omega, e_d, "e_h", response=h)
     pv = peaks(lin, omega, e_d, "e_v", response=h)
@@ -154,11 +159,7 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
         The ``xtalk crosstalk --json`` contract, and the results the figures need.
 
     """
-    plant = as_plant(model, "crosstalk_summary")
-    case = model if isinstance(model, Case) else plant.case
-    lin = linearize(plant)
-    omega = grid(case)
-    h = frf(lin, omega)
+    case, lin, omega, h = _on_grid(model, "crosstalk_summary")
     limit = case["analysis.crosstalk_limit"]
     ch = crosstalk(lin, omega, limit, "e_h", response=h)
     cv = crosstalk(lin, omega, limit, "e_v", response=h)
