@@ -37,6 +37,7 @@ Modules, in the one direction imports flow (``tests/test_imports.py``):
 - ``effects``: the library of candidate physical effects a case can switch on.
 - ``case``: load, inherit and validate case files; the case search path; ``Case.with_values``.
 - ``bearing``: Eq. (2) film load, stiffness, squeeze damping.
+- ``topology``: the machine description of a case (bodies, films, springs, drivers, sensors).
 - ``model``: assembly, nonlinear right-hand side, linearisation.
 - ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
 - ``validate``: a case whose values make the model non-finite, with the keys responsible.
@@ -106,6 +107,7 @@ _MODULES = (
     "summary",
     "sweep",
     "timedomain",
+    "topology",
     "validate",
     "verdict",
     "virtualtest",

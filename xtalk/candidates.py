@@ -137,25 +137,29 @@ class Candidate:
         return tuple(p.key for p in self.params)
 
 
-def unit_of(key: str) -> str:
+def unit_of(key: str, case: Case | None = None) -> str:
     """Canonical unit of a candidate's dotted key.
 
     Parameters
     ----------
     key : str
         Dotted case key (``table.mass``) or effect parameter key (``effects.<id>.<param>``).
+    case : Case, optional
+        The case, for a key its files declare for their machine (outside the schema).
 
     Returns
     -------
     str
         The canonical unit, from the case schema or the effect's parameter.
     """
-    from .case import SCHEMA
-
     if key.startswith("effects."):
         _, eid, name = key.split(".")
         return fx.LIBRARY[eid].params[name].unit
-    return SCHEMA[key].unit
+    from .case import SCHEMA
+
+    if key in SCHEMA:
+        return SCHEMA[key].unit
+    return case.spec(key).unit if case is not None and key in case.values else ""
 
 
 def effect_candidate(case: Case, eid: str) -> Candidate:
@@ -227,10 +231,8 @@ def parameter_candidate(case: Case, key: str) -> Candidate | None:
         A one-value candidate with bounds from :data:`SPAN_BY_KEY`, :data:`FACTORS_BY_KEY`,
         :data:`FACTORS_BY_UNIT` or :data:`DEFAULT_FACTORS`, fitted in log space when positive.
     """
-    from .case import SCHEMA
-
     value = float(case[key])
-    spec = SCHEMA[key]
+    spec = case.spec(key)
     title = f"{spec.doc} differs from the case value ({value:.4g} {spec.unit}; {case.values[key].source})"
     if key in SPAN_BY_KEY:
         span = SPAN_BY_KEY[key]

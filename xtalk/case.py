@@ -12,6 +12,15 @@ the package (``xtalk.cases``, the project's top-level ``cases/``). ``extends = "
 beside the extending file first, then along the same path, so a user's own case file anywhere may
 ``extends = "basic"`` and find the shipped basic.
 
+A case also describes the machine: its ``[machine]`` table lists bodies, film pads, springs,
+drivers and sensors (:mod:`xtalk.topology` reads it; docs/model-your-table.md). Their numeric
+fields are expressions over parameter keys (``"geometry.force_height + geometry.force_line_shift"``),
+so every physical value keeps one unit and one source and one ``--set`` changes every part that
+uses it. A key outside :data:`SCHEMA` may be declared by a case file when the machine uses it;
+its unit is the canonical unit of the spelling given. A child's ``[machine.<kind>.<name>]`` table
+replaces its parent's part of that name whole, or adds one. A case whose files have no
+``[machine]`` table gets the paper's two-axis layout, the one of the shipped ``basic.toml``.
+
 Every malformed file raises :class:`~xtalk.errors.InputError` naming the file (and the key where
 there is one) and the expected form: a file that is not UTF-8 or not TOML, an integer too large
 for a float, a unit that is not a string, a value out of its key's range. Values that are each in
@@ -76,6 +85,7 @@ UNITS: dict[str, dict[str, float]] = {
     "1": {"1": 1.0, "": 1.0},
     "Pa*s": {"Pa*s": 1.0, "mPa*s": 1e-3, "cP": 1e-3},
     "N*m/rad": {"N*m/rad": 1.0, "N m/rad": 1.0},
+    "N*m*s/rad": {"N*m*s/rad": 1.0, "N m s/rad": 1.0},
     "N": {"N": 1.0, "kN": 1e3},
 }
 
@@ -198,6 +208,9 @@ class Case:
     overrides : tuple of (str, str)
         Values changed after loading (``--set`` or :meth:`with_values`), as (dotted key, value with
         unit as shown), in the order given; empty for a case as its files state it.
+    machine : Mapping
+        The ``[machine]`` table as merged along the chain (parts by kind and name, each with the
+        file that stated it under ``"file"``); read by :func:`xtalk.topology.describe`.
 
     """
 
@@ -206,6 +219,31 @@ class Case:
     chain: tuple[str, ...]
     values: Mapping[str, Value] = field(repr=False)
     overrides: tuple[tuple[str, str], ...] = ()
+    machine: Mapping = field(default_factory=dict, repr=False, compare=False)
+
+    def spec(self, key: str, where: str = "Case.spec") -> Spec:
+        """What a key of this case holds: from :data:`SCHEMA`, an effect, or the case's own declaration.
+
+        Parameters
+        ----------
+        key : str
+            Dotted key, e.g. ``bearing.h0``.
+        where : str
+            Named in the error message for an unknown key.
+
+        Returns
+        -------
+        Spec
+            Unit, meaning and range check of the key.
+
+        Raises
+        ------
+        InputError
+            For a key neither the schema, the effect library nor this case's files know.
+        """
+        if key in SCHEMA or key.startswith("effects.") or key not in self.values:
+            return _spec(key, where)
+        return _declared(key, self.values[key].unit)
 
     @property
     def heading(self) -> str:
@@ -270,7 +308,7 @@ class Case:
         new = dict(self.values)
         changed = dict(self.overrides)
         for key, raw in overrides.items():
-            spec = _spec(key, source)
+            spec = self.spec(key, source)
             value = raw
             if isinstance(raw, str) and spec.check != "choice":
                 value = _number(key, spec, raw, f"{source}: {key} = {raw!r}")
@@ -281,7 +319,7 @@ class Case:
                 changed.pop(key, None)  # a key set twice is shown once, at its latest position and value
                 changed[key] = shown
         _check_relations(new, source)
-        return Case(self.name, self.title, self.chain, MappingProxyType(new), tuple(changed.items()))
+        return Case(self.name, self.title, self.chain, MappingProxyType(new), tuple(changed.items()), self.machine)
 
 
 def display(value: float | str, unit: str) -> str:
@@ -354,6 +392,15 @@ def _spec(key: str, where: str) -> Spec:
     return SCHEMA[key]
 
 
+#: Canonical unit of each accepted spelling (for keys a case file declares itself).
+_CANONICAL = {spelling: canon for canon, spellings in UNITS.items() for spelling in spellings if spelling}
+
+
+def _declared(key: str, unit: str) -> Spec:
+    """The spec of a key outside the schema that a case file declares for its machine."""
+    return Spec(unit, f"parameter {key} declared by the case file", "any")
+
+
 def _check(key: str, spec: Spec, value: float | str, where: str) -> float | str:
     if spec.check == "choice":
         if value not in spec.choices:
@@ -385,8 +432,8 @@ def _check(key: str, spec: Spec, value: float | str, where: str) -> float | str:
 
 
 def _check_relations(values: Mapping[str, Value], where: str) -> None:
-    ri, ro = values["bearing.inner_radius"].si, values["bearing.outer_radius"].si
-    if ri >= ro:  # type: ignore[operator]
+    ri, ro = (values[k].si if k in values else None for k in ("bearing.inner_radius", "bearing.outer_radius"))
+    if ri is not None and ro is not None and ri >= ro:  # type: ignore[operator]
         raise InputError(
             f"{where}: bearing.inner_radius ({ri} m) must be smaller than bearing.outer_radius "
             f"({ro} m); expected r_i < r_o."
@@ -434,7 +481,7 @@ def _entries(path: Path, doc: dict) -> dict[str, Value]:
         else:
             flat.append((section, body))
     for section, body in flat:
-        if section in _TOP_KEYS:
+        if section in _TOP_KEYS or section == "machine":
             continue
         if not isinstance(body, dict):
             raise InputError(
@@ -442,7 +489,17 @@ def _entries(path: Path, doc: dict) -> dict[str, Value]:
             )
         for name, entry in body.items():
             key = name if name.startswith("effects.") else f"{section}.{name}"
-            spec = _spec(key, str(path))
+            if key in SCHEMA or key.startswith("effects."):
+                spec = _spec(key, str(path))
+            elif isinstance(entry, dict) and isinstance(entry.get("unit"), str) and entry["unit"] in _CANONICAL:
+                spec = _declared(key, _CANONICAL[entry["unit"]])  # checked against the machine in load()
+            elif isinstance(entry, dict) and "value" in entry and isinstance(entry.get("unit"), str):
+                raise InputError(
+                    f"{path}: {key} has unit {entry['unit']!r}, which xtalk does not know; expected one of "
+                    f"{sorted(_CANONICAL)}."
+                )
+            else:
+                spec = _spec(key, str(path))
             if not isinstance(entry, dict) or "value" not in entry:
                 raise InputError(
                     f'{path}: {key} must be written as {{value = ..., unit = "{spec.unit}", source = "..."}}.'
@@ -607,10 +664,32 @@ def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
                 )
             current = candidate
     values: dict[str, Value] = {}
+    machine: dict = {}
     for p, doc in zip(reversed(chain), reversed(docs), strict=True):
         values.update(_entries(p, doc))
+        if "machine" in doc:
+            _merge_machine(machine, doc["machine"], p)
+    if not machine:  # the paper's two-axis layout, as the shipped basic.toml states it
+        _merge_machine(machine, _read_toml(CASES_DIR / "basic.toml")["machine"], CASES_DIR / "basic.toml")
+    from .topology import referenced_keys  # topology builds on this module
+
+    used = referenced_keys(machine)
+    for key in values:
+        if key not in SCHEMA and not key.startswith("effects.") and key not in used:
+            close = [k for k in (*SCHEMA, *used) if k.split(".")[-1] == key.split(".")[-1]]
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise InputError(
+                f"{values[key].file}: {key} is neither a key of the case schema (xtalk info --keys) nor used by "
+                f"the [machine] table; expected a known key or one a machine part refers to.{hint}"
+            )
+    for key in sorted(used - set(values)):
+        if key not in SCHEMA or SCHEMA[key].default is None:
+            raise InputError(
+                f'{path}: missing key {key}: the machine uses it and no file of the case states it; expected {{value = ..., unit = "...", '
+                f'source = "..."}} as {key.rsplit(".", 1)[-1]} in [{key.rsplit(".", 1)[0]}] of this file or of a case it extends.'
+            )
     for key, spec in SCHEMA.items():
-        if key not in values:
+        if key not in values and (key in used or key in _GENERAL or spec.default is not None):
             if spec.default is None:
                 raise InputError(
                     f'{path}: missing key {key} ({spec.doc}); expected {{value = ..., unit = "{spec.unit}", source = "..."}} '
@@ -619,7 +698,42 @@ def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
             values[key] = Value(spec.default, spec.unit, "xtalk default", "xtalk", f"{spec.default} {spec.unit}")
     _check_relations(values, str(path))
     title = str(docs[0].get("title", path.stem))
-    return Case(path.stem, title, tuple(str(p) for p in reversed(chain)), MappingProxyType(values))
+    return Case(path.stem, title, tuple(str(p) for p in reversed(chain)), MappingProxyType(values), (), machine)
+
+
+#: Kinds of machine part (each a table of named parts) and the other keys of ``[machine]``.
+_MACHINE_PARTS = ("bodies", "pads", "films", "springs", "drivers", "sensors")
+_MACHINE_KEYS = ("space", "targets")
+
+#: Schema keys every case needs whatever its machine (the rest only when the machine uses them).
+_GENERAL = ("amplifier.gain", "drive.level")
+
+
+def _merge_machine(merged: dict, table: object, path: Path) -> None:
+    """Merge one file's ``[machine]`` table: a part replaces its parent's part of that name whole."""
+    if not isinstance(table, dict):
+        raise InputError(
+            f"{path}: machine must be a table [machine]; expected [machine] with [machine.bodies.<name>] etc."
+        )
+    files = merged.setdefault("files", {})
+    for kind, body in table.items():
+        if kind in _MACHINE_PARTS:
+            if not isinstance(body, dict) or not all(isinstance(v, dict) for v in body.values()):
+                raise InputError(f"{path}: machine.{kind} must hold named tables [machine.{kind}.<name>].")
+            parts = merged.setdefault(kind, {})
+            for name, part in body.items():
+                parts[name] = dict(part)
+                files[f"{kind}.{name}"] = str(path)
+        elif kind == "targets":
+            if not isinstance(body, dict):
+                raise InputError(f'{path}: machine.targets must be a table of role = "part name".')
+            merged.setdefault("targets", {}).update(body)
+        elif kind == "space":
+            merged["space"] = body
+        else:
+            raise InputError(
+                f"{path}: unknown machine key {kind!r}; expected one of {sorted((*_MACHINE_PARTS, *_MACHINE_KEYS))}."
+            )
 
 
 def _example(key: str, spec: Spec, base: Case | None) -> str:
@@ -657,7 +771,7 @@ def parse_set(items: list[str] | None, base: Case | None = None) -> dict[str, fl
             raise InputError(f"--set {item!r}: expected dotted.name=value, e.g. --set bearing.h0=60e-6.")
         key, _, text = item.partition("=")
         key = key.strip()
-        spec = _spec(key, f"--set {item!r}")
+        spec = base.spec(key, f"--set {item!r}") if base is not None else _spec(key, f"--set {item!r}")
         if key in out:
             raise InputError(f"--set {item!r}: {key} is given more than once; expected each key once per run.")
         if spec.check == "choice":

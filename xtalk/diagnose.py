@@ -564,7 +564,9 @@ def _relabel(original: Case, updated: Case, source: str, fixed: set[str]) -> Cas
         if v.file == "diagnose":
             why = "effect default, not fitted (xtalk diagnose)" if key in fixed else source
             new[key] = Value(v.si, v.unit, why, "xtalk diagnose", v.given)
-    return Case(original.name, original.title, original.chain, MappingProxyType(new), updated.overrides)
+    return Case(
+        original.name, original.title, original.chain, MappingProxyType(new), updated.overrides, original.machine
+    )
 
 
 def _step(c: cand.Candidate, r: dict, final: dict[str, float], noise_gap: float) -> Step:

@@ -133,57 +133,79 @@ def _squeeze(builder: Any, p: Mapping[str, float]) -> None:
 
 
 def _flexibility(builder: Any, p: Mapping[str, float]) -> None:
-    # First antisymmetric bending mode of the table, the one pitch excites, as a modal
-    # coordinate eta with shape phi(u) = (u^3 - 0.6 u) / 0.4, u = X / X_e: orthogonal to rigid
-    # translation and rotation of a *uniform* table spanning +-X_e, phi = 1 at the edge sensor;
-    # its modal mass is (m_t + m_b) * mean(phi^2) = (m_t + m_b) / 7. (A uniform table would have
-    # J = m X_e^2 / 3; the case's J and the lumped balance weight differ, so this is an
-    # approximation of the shape, not of the rigid-body inertia, which stays the case's.)
-    c = builder.case
-    x_e = c["table.half_length"]
-    m_f = (c["table.mass"] + c["table.balance_mass"]) / 7.0
+    # First antisymmetric bending mode of the table (machine.targets.table) along x, the one pitch
+    # excites, as a modal coordinate eta with shape phi(u) = (u^3 - 0.6 u) / 0.4, u = X / X_e:
+    # orthogonal to rigid translation and rotation of a *uniform* table spanning +-X_e
+    # (machine.targets.half_length), phi = 1 at u = 1; its modal mass is m * mean(phi^2) = m / 7.
+    # (A uniform table would have J = m X_e^2 / 3; the case's J and a lumped balance weight
+    # differ, so this is an approximation of the shape, not of the rigid-body inertia.)
+    m = builder.machine
+    table = m.body(builder.target("table", "table_flexibility"))
+    x_e = builder.case[builder.target("half_length", "table_flexibility")]
+    m_f = table.mass / 7.0
     w = 2 * np.pi * p["frequency"]
 
     def phi(x: float) -> float:
         u = x / x_e
         return (u**3 - 0.6 * u) / 0.4
 
-    builder.add_dof("eta_t", m_f)
-    builder.add_connection("table_bending", {"eta_t": 1.0}, m_f * w**2, 2 * p["damping_ratio"] * m_f * w)
-    for conn in builder.connections:
-        if conn["name"].startswith("base_"):
-            conn["g"]["eta_t"] = phi(conn["x"])
-    builder.sensors["a_v_edge"]["eta_t"] = phi(x_e)
-    # the section at the centre rotates with the slope phi'(0) = -1.5 / X_e, so the top-surface
-    # centre moves horizontally by -Z_top * dw/dX = 1.5 Z_top / X_e per unit eta
-    builder.sensors["a_h_center"]["eta_t"] = 1.5 * c["table.top_height"] / x_e
+    def slope(x: float) -> float:
+        u = x / x_e
+        return (7.5 * u**2 - 1.5) / x_e  # phi'(X) = (3 u^2 - 0.6) / (0.4 X_e)
+
+    name = "eta_" + table.coordinates[0].rsplit("_", 1)[-1]
+    builder.add_dof(name, m_f)
+    builder.add_connection("table_bending", {name: 1.0}, m_f * w**2, 2 * p["damping_ratio"] * m_f * w)
+    for conn in builder.films_of(builder.target("bending_films", "table_flexibility")):
+        r = conn["at"] - table.centre
+        conn["g"][name] = phi(r[0]) * (1 if conn["bodies"][0] == table.name else -1) * conn["normal"][2]
+    # a table point at (X, Z) moves by w = phi(X) eta vertically and, as the section turns with
+    # the slope, by -Z dw/dX horizontally
+    for s in m.sensors:
+        if s.body == table.name:
+            r = s.at - table.centre
+            builder.sensors[s.output][name] = s.direction[2] * phi(r[0]) - s.direction[0] * r[2] * slope(r[0])
 
 
 def _mount_pitch(builder: Any, p: Mapping[str, float]) -> None:
-    # The housing of the base bearing rocks on the rubber mounts: a pitch coordinate theta_v with
-    # inertia J_v and rotational stiffness k_r; the base films see z_t + X theta_t - z_v - X theta_v.
-    builder.add_dof("theta_v", p["inertia"])
+    # The housing of the table's films (machine.targets.housing, a guided body) rocks on its
+    # rubber mounts: a pitch coordinate theta with inertia J_v and rotational stiffness k_r; a
+    # film at X on the housing closes by -X theta more (the table's pitch convention).
+    m = builder.machine
+    housing = m.body(builder.target("housing", "mount_pitch_compliance"))
+    name = "theta_" + housing.coordinates[0].rsplit("_", 1)[-1]
+    builder.add_dof(name, p["inertia"], "rad")
     k = p["stiffness"]
-    builder.add_connection("mount_pitch", {"theta_v": 1.0}, k, 2 * p["damping_ratio"] * np.sqrt(k * p["inertia"]))
-    for conn in builder.connections:
-        if conn["name"].startswith("base_"):
-            conn["g"]["theta_v"] = -conn["x"]
+    builder.add_connection("mount_pitch", {name: 1.0}, k, 2 * p["damping_ratio"] * np.sqrt(k * p["inertia"]))
+    for conn in builder.films_of(builder.target("housing_films", "mount_pitch_compliance")):
+        if housing.name not in conn["bodies"]:
+            continue
+        r, n = conn["at"] - housing.centre, conn["normal"]
+        sign = -1 if conn["bodies"][1] == housing.name else 1
+        conn["g"][name] = sign * (-n[0] * r[2] + n[2] * r[0])
 
 
 def _preload(builder: Any, p: Mapping[str, float]) -> None:
-    # Net unbalanced weight on the base bearing (counterweight short by p["load"]): a constant
-    # downward force on the table; the plant is then linearised about its new equilibrium with
+    # Net unbalanced weight on the table (counterweight short by p["load"]): a constant downward
+    # force at its mass centre; the plant is then linearised about its new equilibrium with
     # unequal upper and lower gaps.
-    builder.forces["z_t"] = builder.forces.get("z_t", 0.0) - p["load"]
+    m = builder.machine
+    table = m.body(builder.target("table", "gravity_preload"))
+    for dof, coefficient in m.point_row(table.name, table.centre, np.array([0.0, 0.0, -1.0])).items():
+        builder.forces[dof] = builder.forces.get(dof, 0.0) + coefficient * p["load"]
 
 
 def _cross_axis(builder: Any, p: Mapping[str, float]) -> None:
-    # The vertical edge accelerometer also senses s times the horizontal acceleration at its
-    # location (transverse sensitivity, or a tilt of asin(s)).
-    c = builder.case
-    row = builder.sensors["a_v_edge"]
-    row["x_t"] = row.get("x_t", 0.0) + p["sensitivity"]
-    row["theta_t"] = row.get("theta_t", 0.0) - p["sensitivity"] * c["table.top_height"]
+    # The edge accelerometer (machine.targets.edge_sensor) also senses s times the x acceleration
+    # at its location (transverse sensitivity, or a tilt of asin(s)).
+    m = builder.machine
+    name = builder.target("edge_sensor", "sensor_cross_axis")
+    sensor = next((s for s in m.sensors if s.output == name), None)
+    if sensor is None:
+        raise ValueError(f"machine.targets.edge_sensor = {name!r} is not a sensor")
+    row = builder.sensors[name]
+    for dof, coefficient in m.point_row(sensor.body, sensor.at, np.array([1.0, 0.0, 0.0])).items():
+        row[dof] = row.get(dof, 0.0) + p["sensitivity"] * coefficient
 
 
 def _amplifier(builder: Any, p: Mapping[str, float]) -> None:
@@ -197,6 +219,26 @@ def _eddy(builder: Any, p: Mapping[str, float]) -> None:
     # series with the coil, L2 in parallel with R2, Z(s) = R + s L + s L2 R2 / (R2 + s L2): the
     # inductance falls from L + L2 at low frequency to L above R2 / (2 pi L2).
     builder.eddy = (p["inductance"], p["resistance"])
+
+
+def _pad_keys(case: Any, field: str) -> list[str]:
+    """The parameter keys that set one field of the machine's pad types (``bearing.h0``)."""
+    keys = []
+    for name, pad in (case.machine.get("pads") or {}).items():
+        text = str(pad.get(field, "")).strip()
+        if not all(part.isidentifier() for part in text.split(".")) or text not in case.values:
+            raise ValueError(
+                f"machine.pads.{name}.{field} = {text!r} is not one parameter key; the effect replaces that key"
+            )
+        keys.append(text)
+    return list(dict.fromkeys(keys))
+
+
+def _force_line(case: Any) -> str:
+    key = (case.machine.get("targets") or {}).get("force_line", "")
+    if key not in case.values:
+        raise ValueError("machine.targets.force_line names no parameter key of the case")
+    return key
 
 
 # --- the library ---------------------------------------------------------------------------------
@@ -217,9 +259,9 @@ LIBRARY: dict[str, Effect] = {
             "Replaces bearing.h0 of every film; through Eq. (2) it changes every film stiffness and so the "
             "pitch and vertical modes (paper §5.3).",
             {"h0": Param("m", "Initial oil film thickness", 45e-6, (15e-6, 200e-6))},
-            overrides=lambda case, p: {"bearing.h0": p["h0"]},
+            overrides=lambda case, p: dict.fromkeys(_pad_keys(case, "h0"), p["h0"]),
             ties={"supply_pressure": _H0_VS_PS},
-            start=lambda case: {"h0": case["bearing.h0"]},
+            start=lambda case: {"h0": case[_pad_keys(case, "h0")[0]]},
         ),
         Effect(
             "force_height",
@@ -236,16 +278,16 @@ LIBRARY: dict[str, Effect] = {
                     check="any",
                 )
             },
-            overrides=lambda case, p: {"geometry.force_height": case["geometry.force_height"] + p["delta"]},
+            overrides=lambda case, p: {_force_line(case): case[_force_line(case)] + p["delta"]},
         ),
         Effect(
             "supply_pressure",
             "The oil supply pressure differs from the case value",
             "Replaces bearing.supply_pressure; Eq. (2) scales every film load and stiffness with p_s.",
             {"p_s": Param("Pa", "Oil supply pressure", 3e6, (0.3e6, 30e6))},
-            overrides=lambda case, p: {"bearing.supply_pressure": p["p_s"]},
+            overrides=lambda case, p: dict.fromkeys(_pad_keys(case, "supply_pressure"), p["p_s"]),
             ties={"oil_film_thickness": _H0_VS_PS},
-            start=lambda case: {"p_s": case["bearing.supply_pressure"]},
+            start=lambda case: {"p_s": case[_pad_keys(case, "supply_pressure")[0]]},
         ),
         Effect(
             "table_flexibility",

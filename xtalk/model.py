@@ -1,17 +1,17 @@
-"""The planar electro-mechanical model: one assembly, its nonlinear right-hand side, its linearisation.
+"""The electro-mechanical model of a machine: one assembly, its nonlinear right-hand side, its linearisation.
 
-The linearisation is about equal film gaps h0.
-
-Degrees of freedom (docs/physics.md §Coordinates and degrees of freedom): table translation
-``x_t`` and ``z_t`` and pitch ``theta_t`` about its mass centre, horizontal armature ``x_h``
-(guided), vertical armature with the base-bearing housing ``z_v``; plus the two coil currents.
-A point of the table at body coordinates (X, Z) moves by ``(x_t - Z theta_t, z_t + X theta_t)``
-(small rotations; theta positive from x to z).
+The machine comes from the case's ``[machine]`` table (:mod:`xtalk.topology`): its bodies give the
+mechanical coordinates (three per free body in the plane, six in space, one per guided
+armature), its films, springs, drivers and sensors one row each. The linearisation is about equal
+film gaps h0 (or the equilibrium under a preload).
 
 Every connection is written once as a row vector ``g`` that maps the generalised coordinates to
 the connection's closing displacement ``d = g q``. The nonlinear force of an oil-film pair is
 ``W(h0 + d) - W(h0 - d)`` (Eq. 2), its tangent ``-2 k(h0) d``; both the right-hand side and
-the matrices below are built from the same rows, so they cannot drift apart.
+the matrices below are built from the same rows, so they cannot drift apart. For the paper's
+table (docs/physics.md §Coordinates and degrees of freedom) the coordinates are ``x_t``, ``z_t``,
+``theta_t`` of the table, ``x_h`` of the horizontal and ``z_v`` of the vertical armature, and a
+point (X, Z) of the table moves by ``(x_t - Z theta_t, z_t + X theta_t)``.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import bearing
+from . import bearing, topology
 from .case import Case
 from .errors import InputError
 
@@ -48,6 +48,8 @@ __all__ = [
     "statespace",
 ]
 
+#: Coordinates, their units and the inputs of the paper's two-axis table (the shipped basic case);
+#: a plant's own are :attr:`Plant.dofs`, :attr:`Plant.dof_units` and :attr:`Plant.inputs`.
 DOFS = ("x_t", "z_t", "theta_t", "x_h", "z_v")
 DOF_UNITS = ("m", "m", "rad", "m", "m")
 INPUTS = ("e_h", "e_v")
@@ -85,7 +87,7 @@ class Electrical:
     Attributes
     ----------
     states : tuple of str
-        Names of the electrical states (coil currents first: ``i_h``, ``i_v``).
+        Names of the electrical states (coil currents first, one per driver: ``i_h``, ``i_v``).
     A : numpy.ndarray
         State matrix [1/s].
     V : numpy.ndarray
@@ -115,19 +117,19 @@ class Plant:
     case : Case
         The case it was built from (after parameter effects).
     dofs : tuple of str
-        Names of the mechanical coordinates (the five of docs/physics.md §Coordinates and degrees of freedom, plus any an effect adds).
+        Names of the mechanical coordinates (the machine's bodies in order, plus any an effect adds).
     mass : numpy.ndarray
         Mass matrix of the generalised coordinates [kg, kg*m^2].
     connections : tuple of Connection
-        Films, suspensions, mounts and effect connections.
+        Films, springs and effect connections.
     pad : bearing.Pad
-        Pad geometry of every film.
+        Pad geometry of the first pad type (the one summaries describe).
     h0 : float
-        Initial film thickness [m].
+        Smallest initial film thickness of the films (the scale of gap checks) [m].
     electrical : Electrical
         Coil circuits and amplifiers.
     force_factor : numpy.ndarray
-        Gamma of the horizontal and vertical coils [T*m].
+        Gamma of each driver's coil, in input order [T*m].
     sensors : dict
         Output name -> row mapping coordinates to the sensor's displacement [m per unit DOF].
     preload : numpy.ndarray
@@ -136,6 +138,18 @@ class Plant:
         Static equilibrium of the coordinates under the preload (zero without it) [m, rad].
     effects : tuple of str
         Active effects, in the order they were applied.
+    machine : topology.Machine or None
+        The machine description it was assembled from.
+    inputs : tuple of str
+        Drive input names, one per driver [V].
+    dof_units : tuple of str
+        Unit of each coordinate (``m`` or ``rad``).
+    quantities : dict
+        Output name -> ``acceleration``, ``velocity`` or ``displacement``.
+    film_pad : bearing.Pad or None
+        Pad geometry per film pair, as arrays in the order of :attr:`films` (None: :attr:`pad` for all).
+    film_h0 : numpy.ndarray or None
+        Initial film thickness per film pair (None: :attr:`h0` for all) [m].
     """
 
     case: Case
@@ -150,6 +164,12 @@ class Plant:
     preload: np.ndarray
     q0: np.ndarray
     effects: tuple[str, ...] = ()
+    machine: topology.Machine | None = None
+    inputs: tuple[str, ...] = INPUTS
+    dof_units: tuple[str, ...] = DOF_UNITS
+    quantities: dict[str, str] = field(default_factory=dict)
+    film_pad: bearing.Pad | None = None
+    film_h0: np.ndarray | None = None
     # stacked copies of the connections, so the nonlinear right-hand side is a few matrix products
     rows: np.ndarray = field(init=False, repr=False)
     stiffness: np.ndarray = field(init=False, repr=False)
@@ -163,6 +183,10 @@ class Plant:
         object.__setattr__(self, "damping", np.array([c.damping for c in self.connections]))
         object.__setattr__(self, "is_film", np.array([c.film for c in self.connections]))
         object.__setattr__(self, "mass_inv", np.linalg.inv(self.mass))
+        if self.film_pad is None:
+            object.__setattr__(self, "film_pad", self.pad)
+        if self.film_h0 is None:
+            object.__setattr__(self, "film_h0", np.full(int(self.is_film.sum()), self.h0))
 
     @property
     def n_dof(self) -> int:
@@ -200,9 +224,32 @@ class Plant:
         """
         return self.dofs.index(name)
 
+    def film_force(self, d: np.ndarray) -> np.ndarray:
+        """Eq. (2) force of every film pair for closing displacements d (rows: films) [N].
+
+        Parameters
+        ----------
+        d : numpy.ndarray
+            Closing displacement of each film pair, shape (n_film,) or (n_film, m) [m].
+
+        """
+        pad, h0 = self.film_pad, self.film_h0
+        if d.ndim == 2:
+            pad = _column_pad(pad)
+            h0 = h0[:, None]
+        return bearing.pair_force(pad, h0, d)
+
+
+def _column_pad(pad: bearing.Pad) -> bearing.Pad:
+    """A per-film pad as column arrays, to broadcast against (n_film, m) displacements."""
+    fields = ("supply_pressure", "outer_radius", "inner_radius", "capillary_radius", "capillary_length")
+    if all(np.ndim(getattr(pad, f)) == 0 for f in fields):
+        return pad
+    return bearing.Pad(**{f: np.asarray(getattr(pad, f))[:, None] for f in fields})
+
 
 def pad(case: Case) -> bearing.Pad:
-    """The pad geometry of a case.
+    """The pad geometry of a case's first pad type.
 
     Parameters
     ----------
@@ -210,24 +257,22 @@ def pad(case: Case) -> bearing.Pad:
         The case.
 
     """
-    return bearing.Pad(
-        supply_pressure=case["bearing.supply_pressure"],
-        outer_radius=case["bearing.outer_radius"],
-        inner_radius=case["bearing.inner_radius"],
-        capillary_radius=case["bearing.capillary_radius"],
-        capillary_length=case["bearing.capillary_length"],
-    )
+    return next(iter(topology.describe(case).pads.values())).pad
 
 
 @dataclass
 class _Builder:
-    """The plant under construction; effects edit it (rows as {dof: coefficient} dicts)."""
+    """The plant under construction; effects edit it (rows as {dof: coefficient} dicts).
+
+    Film connections carry the part they come from (``group``, ``at``, ``normal``, ``bodies``,
+    ``pad``) so an effect can act on a named film group.
+    """
 
     case: Case
-    pad: bearing.Pad
-    h0: float
+    machine: topology.Machine
     dofs: list[str]
     masses: list[float]
+    units: list[str]
     connections: list[dict]
     sensors: dict[str, dict[str, float]]
     forces: dict[str, float] = field(default_factory=dict)
@@ -235,16 +280,38 @@ class _Builder:
     eddy: tuple[float, float] | None = None
     squeeze_viscosity: float | None = None
 
-    def add_dof(self, name: str, mass: float) -> None:
+    def add_dof(self, name: str, mass: float, unit: str = "m") -> None:
         self.dofs.append(name)
         self.masses.append(mass)
+        self.units.append(unit)
 
     def add_connection(
-        self, name: str, g: dict[str, float], stiffness: float, damping: float, film: bool = False, x: float = 0.0
+        self, name: str, g: dict[str, float], stiffness: float, damping: float, film: bool = False, **part: object
     ) -> None:
         self.connections.append(
-            {"name": name, "g": dict(g), "stiffness": stiffness, "damping": damping, "film": film, "x": x}
+            {"name": name, "g": dict(g), "stiffness": stiffness, "damping": damping, "film": film, **part}
         )
+
+    def films_of(self, group: str) -> list[dict]:
+        """The film connections of a group (``base``), or an error naming the machine's groups."""
+        films = [c for c in self.connections if c["film"] and c.get("group") == group]
+        if not films:
+            groups = sorted({c.get("group") for c in self.connections if c["film"]})
+            raise InputError(
+                f"{self.machine.file}: no film of group {group!r} for the effect; expected a group of {groups} "
+                "in [machine.targets]."
+            )
+        return films
+
+    def target(self, role: str, eid: str) -> str:
+        """The part name an effect acts on, from ``[machine.targets]``."""
+        name = self.machine.targets.get(role)
+        if not name:
+            raise InputError(
+                f"{self.machine.file}: effects.{eid} needs machine.targets.{role} ({topology.TARGETS[role]}); "
+                f'expected {role} = "..." in [machine.targets].'
+            )
+        return name
 
     def row(self, entries: dict[str, float]) -> np.ndarray:
         row = np.zeros(len(self.dofs))
@@ -254,26 +321,28 @@ class _Builder:
 
 
 def _electrical(b: _Builder, dofs: tuple[str, ...]) -> tuple[Electrical, np.ndarray]:
-    """Coil circuits (Eq. 5-7) with the amplifier and eddy-current options."""
+    """Coil circuits (Eq. 5-7) of every driver with the amplifier and eddy-current options."""
     c = b.case
-    gam = np.array([c["coil_h.force_factor"], c["coil_v.force_factor"]])
-    ind = np.array([c["coil_h.inductance"], c["coil_v.inductance"]])
-    res = np.array([c["coil_h.resistance"], c["coil_v.resistance"]])
-    coil = np.zeros((2, len(dofs)))
-    coil[0, dofs.index("x_h")] = coil[1, dofs.index("z_v")] = 1.0
-    names = ["i_h", "i_v"]
+    drivers = b.machine.drivers
+    nd = len(drivers)
+    gam = np.array([d.force_factor for d in drivers])
+    ind = np.array([d.inductance for d in drivers])
+    res = np.array([d.resistance for d in drivers])
+    coil = np.array([b.row(b.machine.point_row(d.body, d.at, d.direction)) for d in drivers]).reshape(nd, len(dofs))
+    names = [f"i_{d.suffix}" for d in drivers]
     if b.eddy is not None and c.get("amplifier.mode") == "voltage":
-        names += ["i2_h", "i2_v"]
+        names += [f"i2_{d.suffix}" for d in drivers]
     if b.amplifier_bandwidth is not None:
-        names += ["u_h", "u_v"]
+        names += [f"u_{d.suffix}" for d in drivers]
     ne = len(names)
+    eye = np.eye(nd)
     a = np.zeros((ne, ne))
     v = np.zeros((ne, len(dofs)))
-    bm = np.zeros((ne, 2))
+    bm = np.zeros((ne, nd))
     f = np.zeros((len(dofs), ne))
-    f[:, :2] = coil.T * gam
+    f[:, :nd] = coil.T * gam
     weights = np.zeros(ne)
-    weights[:2] = ind
+    weights[:nd] = ind
     if c.get("amplifier.mode") == "current":
         if b.eddy is not None:
             raise InputError(
@@ -284,36 +353,46 @@ def _electrical(b: _Builder, dofs: tuple[str, ...]) -> tuple[Electrical, np.ndar
         # a current loop of bandwidth w_c forces i -> G_i e and rejects back-EMF; a finite amplifier
         # bandwidth is a second lag in series: r' = w_a (G_i e - r), i' = w_c (r - i)
         w_c = 2 * np.pi * c["amplifier.current_bandwidth"]
-        g_i = c["amplifier.transconductance"]
-        a[:2, :2] = -w_c * np.eye(2)
+        g_i = np.diag([d.transconductance for d in drivers])
+        a[:nd, :nd] = -w_c * eye
         if b.amplifier_bandwidth is None:
-            bm[:2, :] = w_c * g_i * np.eye(2)
+            bm[:nd, :] = w_c * g_i
         else:
-            k = names.index("u_h")
-            a[:2, k : k + 2] = w_c * np.eye(2)
-            a[k : k + 2, k : k + 2] = -b.amplifier_bandwidth * np.eye(2)
-            bm[k : k + 2, :] = b.amplifier_bandwidth * g_i * np.eye(2)
+            k = names.index(f"u_{drivers[0].suffix}")
+            a[:nd, k : k + nd] = w_c * eye
+            a[k : k + nd, k : k + nd] = -b.amplifier_bandwidth * eye
+            bm[k : k + nd, :] = b.amplifier_bandwidth * g_i
         return Electrical(tuple(names), a, v, bm, f, weights), gam
     # voltage drive: L di/dt = u - R i - Gamma xdot (- R2 (i - i2) with the eddy branch)
-    a[:2, :2] = np.diag(-res / ind)
-    v[:2] = -(coil.T * (gam / ind)).T
+    a[:nd, :nd] = np.diag(-res / ind)
+    v[:nd] = -(coil.T * (gam / ind)).T
     if b.eddy is not None:
         l2, r2 = b.eddy
-        a[:2, :2] += np.diag(-r2 / ind)
-        a[:2, 2:4] = np.diag(r2 / ind)
-        a[2:4, :2] = np.eye(2) * r2 / l2
-        a[2:4, 2:4] = -np.eye(2) * r2 / l2
-        weights[2:4] = l2
-    gain = c["amplifier.gain"]
+        a[:nd, :nd] += np.diag(np.full(nd, -r2) / ind)
+        a[:nd, nd : 2 * nd] = np.diag(np.full(nd, r2) / ind)
+        a[nd : 2 * nd, :nd] = eye * r2 / l2
+        a[nd : 2 * nd, nd : 2 * nd] = -eye * r2 / l2
+        weights[nd : 2 * nd] = l2
+    gain = np.array([d.gain for d in drivers])
     if b.amplifier_bandwidth is not None:
-        k = names.index("u_h")
+        k = names.index(f"u_{drivers[0].suffix}")
         w_a = b.amplifier_bandwidth
-        a[:2, k : k + 2] = np.diag(1 / ind)
-        a[k : k + 2, k : k + 2] = -w_a * np.eye(2)
-        bm[k : k + 2, :] = w_a * gain * np.eye(2)
+        a[:nd, k : k + nd] = np.diag(1 / ind)
+        a[k : k + nd, k : k + nd] = -w_a * eye
+        bm[k : k + nd, :] = w_a * np.diag(gain)
     else:
-        bm[:2, :] = np.diag(gain / ind)
+        bm[:nd, :] = np.diag(gain / ind)
     return Electrical(tuple(names), a, v, bm, f, weights), gam
+
+
+def _body_units(m: topology.Machine) -> list[str]:
+    units = []
+    for body in m.bodies:
+        if not body.free:
+            units.append("m")
+        else:
+            units += ["m", "m", "rad"] if m.space == "planar" else ["m"] * 3 + ["rad"] * 3
+    return units
 
 
 def assemble(case: Case) -> Plant:
@@ -322,7 +401,7 @@ def assemble(case: Case) -> Plant:
     Parameters
     ----------
     case : Case
-        The case.
+        The case; its ``[machine]`` table says what to build (:func:`xtalk.topology.describe`).
 
     """
     from . import effects as fx
@@ -335,32 +414,29 @@ def assemble(case: Case) -> Plant:
             overrides.update(effect.overrides(case, params))
     if overrides:
         case = case.with_values(overrides, source="effect", record=False)
-    p = pad(case)
-    h0 = case["bearing.h0"]
-    c_pair = 2.0 * case["bearing.damping"]
-    m_t = case["table.mass"] + case["table.balance_mass"]
-    z_s = case["geometry.force_height"] + case["geometry.force_line_shift"]
-    b_s = case["geometry.side_pad_half_span"]
-    x_b, a = case["geometry.base_pad_offset"], case["geometry.base_pad_half_span"]
-    z_top, x_e = case["table.top_height"], case["table.half_length"]
-    b = _Builder(
-        case,
-        p,
-        h0,
-        list(DOFS),
-        [m_t, m_t, case["table.inertia"], case["h_armature.mass"], case["v_armature.mass"]],
-        [],
-        {},
-    )
-    b.add_connection("side_upper", {"x_t": 1, "theta_t": -(z_s + b_s), "x_h": -1}, 0.0, c_pair, True)
-    b.add_connection("side_lower", {"x_t": 1, "theta_t": -(z_s - b_s), "x_h": -1}, 0.0, c_pair, True)
-    b.add_connection("base_left", {"z_t": 1, "theta_t": x_b - a, "z_v": -1}, 0.0, c_pair, True, x=x_b - a)
-    b.add_connection("base_right", {"z_t": 1, "theta_t": x_b + a, "z_v": -1}, 0.0, c_pair, True, x=x_b + a)
-    b.add_connection(
-        "h_suspension", {"x_h": 1}, case["h_armature.suspension_stiffness"], case["h_armature.suspension_damping"]
-    )
-    b.add_connection("mounts", {"z_v": 1}, case["v_armature.mount_stiffness"], case["v_armature.mount_damping"])
-    b.sensors = {"a_h_center": {"x_t": 1, "theta_t": -z_top}, "a_v_edge": {"z_t": 1, "theta_t": x_e}}
+    m = topology.describe(case)
+    masses: list[float] = []
+    for body in m.bodies:
+        masses += [body.mass] if not body.free else [body.mass] * (2 if m.space == "planar" else 3)
+        if body.free:
+            masses += list(np.diag(body.inertia))
+    b = _Builder(case, m, list(m.coordinates), masses, _body_units(m), [], {})
+    for film in m.films:
+        pt = m.pads[film.pad]
+        g = m.connection_row(film.bodies, film.at, film.normal)
+        b.add_connection(
+            film.name, g, 0.0, 2.0 * pt.damping, True, group=film.group, at=film.at, normal=film.normal,
+            bodies=film.bodies, pad=film.pad,
+        )  # fmt: skip
+    for s in m.springs:
+        if s.rotation is not None:
+            g = m.rotation_row(s.bodies[0], s.rotation)
+            for k, val in m.rotation_row(s.bodies[1], s.rotation).items():
+                g[k] = g.get(k, 0.0) - val
+        else:
+            g = m.connection_row(s.bodies, s.at, s.direction)
+        b.add_connection(s.name, g, s.stiffness, s.damping)
+    b.sensors = {s.output: m.point_row(s.body, s.at, s.direction) for s in m.sensors}
     for eid, params in active.items():
         effect = fx.LIBRARY[eid]
         if effect.apply is not None:
@@ -369,15 +445,18 @@ def assemble(case: Case) -> Plant:
     elec, gam = _electrical(b, dofs)
     rows = [b.row(c["g"]) for c in b.connections]
     preload = b.row(b.forces)
-    q0 = _equilibrium(case, p, h0, rows, b.connections, preload)
-    # tangent stiffness (and squeeze damping) of every film at its equilibrium gaps, in one call
     film_idx = [j for j, c in enumerate(b.connections) if c["film"]]
+    pads = [m.pads[b.connections[j]["pad"]] for j in film_idx]
+    film_pad = _stack([pt.pad for pt in pads])
+    film_h0 = np.array([pt.h0 for pt in pads])
+    q0 = _equilibrium(case, film_pad, film_h0, rows, b.connections, preload)
+    # tangent stiffness (and squeeze damping) of every film at its equilibrium gaps, in one call
     d0 = np.array([rows[j] @ q0 for j in film_idx])
-    k_film = bearing.stiffness(p, h0 - d0) + bearing.stiffness(p, h0 + d0)
+    k_film = bearing.stiffness(film_pad, film_h0 - d0) + bearing.stiffness(film_pad, film_h0 + d0)
     c_film = np.zeros_like(d0)
     if b.squeeze_viscosity is not None:
-        c_film = bearing.squeeze_damping(p, h0 - d0, b.squeeze_viscosity) + bearing.squeeze_damping(
-            p, h0 + d0, b.squeeze_viscosity
+        c_film = bearing.squeeze_damping(film_pad, film_h0 - d0, b.squeeze_viscosity) + bearing.squeeze_damping(
+            film_pad, film_h0 + d0, b.squeeze_viscosity
         )
     stiff = [c["stiffness"] for c in b.connections]
     damp = [c["damping"] for c in b.connections]
@@ -386,24 +465,46 @@ def assemble(case: Case) -> Plant:
     connections = [
         Connection(c["name"], g, k, cd, c["film"]) for c, g, k, cd in zip(b.connections, rows, stiff, damp, strict=True)
     ]
+    mass = np.diag(b.masses)
+    k = 0
+    for body in m.bodies:  # a spatial body's full inertia tensor (off-diagonal products of inertia)
+        n = len(body.coordinates)
+        if body.free and m.space == "spatial":
+            mass[k + 3 : k + 6, k + 3 : k + 6] = body.inertia
+        k += n
+    first = next(iter(m.pads.values()))
     return Plant(
         case=case,
         dofs=dofs,
-        mass=np.diag(b.masses),
+        mass=mass,
         connections=tuple(connections),
-        pad=p,
-        h0=h0,
+        pad=first.pad,
+        h0=float(film_h0.min()),
         electrical=elec,
         force_factor=gam,
         sensors={name: b.row(r) for name, r in b.sensors.items()},
         preload=preload,
         q0=q0,
         effects=tuple(active),
+        machine=m,
+        inputs=m.inputs,
+        dof_units=tuple(b.units),
+        quantities={s.output: s.quantity for s in m.sensors},
+        film_pad=film_pad,
+        film_h0=film_h0,
     )
 
 
+def _stack(pads: list[bearing.Pad]) -> bearing.Pad:
+    """One pad of per-film arrays, or the shared pad itself when every film has it (the common case)."""
+    if all(p == pads[0] for p in pads):
+        return pads[0]
+    fields = ("supply_pressure", "outer_radius", "inner_radius", "capillary_radius", "capillary_length")
+    return bearing.Pad(**{f: np.array([getattr(p, f) for p in pads]) for f in fields})
+
+
 def _equilibrium(
-    case: Case, p: bearing.Pad, h0: float, rows: list[np.ndarray], conns: list[dict], preload: np.ndarray
+    case: Case, p: bearing.Pad, h0: np.ndarray, rows: list[np.ndarray], conns: list[dict], preload: np.ndarray
 ) -> np.ndarray:
     """Static equilibrium under a constant load, by Newton on the film and spring forces [m, rad]."""
     q = np.zeros(len(rows[0]))
@@ -412,11 +513,13 @@ def _equilibrium(
     g = np.array(rows)
     film = np.array([c["film"] for c in conns])
     k_lin = np.array([c["stiffness"] for c in conns])
-    b0 = float(bearing.beta(p, h0))
-    capacity = 2 * p.supply_pressure * p.effective_area * 8 * b0 / (1 + 8 * b0)  # two pairs, one film closed
+    # what the vertical pairs carry with one film of each closed: p_s A_e 8 beta / (1 + 8 beta) each
+    vertical = np.array([abs(c["normal"][2]) for c in conns if c["film"]])
+    b0 = bearing.beta(p, h0)
+    capacity = float(np.sum(vertical * p.supply_pressure * p.effective_area * 8 * b0 / (1 + 8 * b0)))
     refused = InputError(
-        f"{case.chain[-1]}: effects.gravity_preload.load = {-preload.sum():.4g} N closes a base film; the two "
-        f"base pairs carry at most about {capacity:.4g} N; expected a smaller load."
+        f"{case.chain[-1]}: effects.gravity_preload.load = {-preload.sum():.4g} N closes a film; the "
+        f"{np.count_nonzero(vertical)} vertical pairs carry at most about {capacity:.4g} N; expected a smaller load."
     )
     scale = np.max(np.abs(preload))
     for _ in range(100):
@@ -431,7 +534,7 @@ def _equilibrium(
         step = np.linalg.lstsq(g.T @ (tangent[:, None] * g), residual, rcond=None)[0]
         # keep Newton inside the films: halve a step that would close one
         for _ in range(60):
-            if np.max(np.abs(g[film] @ (q + step))) < 0.999 * h0:
+            if np.all(np.abs(g[film] @ (q + step)) < 0.999 * h0):
                 break
             step = step / 2
         else:
@@ -462,12 +565,12 @@ def generalised_forces(plant: Plant, q: np.ndarray, v: np.ndarray, z: np.ndarray
     """
     d, d_dot = plant.rows @ q, plant.rows @ v
     spring = -plant.stiffness * d
-    spring[plant.is_film] = bearing.pair_force(plant.pad, plant.h0, d[plant.is_film])
+    spring[plant.is_film] = plant.film_force(d[plant.is_film])
     return plant.rows.T @ (spring - plant.damping * d_dot) + plant.electrical.F @ z + plant.preload
 
 
 def rhs(plant: Plant, x: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """Nonlinear state derivative for drive signals ``e = (e_h, e_v)`` [V].
+    """Nonlinear state derivative for the drive signals e, one per input (``e_h, e_v``) [V].
 
     The films keep their full Eq. (2) load; rotations are small (linear kinematics), which at
     film gaps of tens of micrometres is exact to far below the film nonlinearity. The rest state
@@ -480,7 +583,7 @@ def rhs(plant: Plant, x: np.ndarray, e: np.ndarray) -> np.ndarray:
     x : numpy.ndarray
         State: coordinates, velocities, electrical states [state units].
     e : numpy.ndarray
-        Drive signals (e_h, e_v) [V].
+        Drive signals in the order of :attr:`Plant.inputs` [V].
 
     """
     q, v, z = _split(plant, x)
@@ -581,7 +684,8 @@ def linearize(plant: Plant) -> Linear:
     k, c = matrices(plant)
     minv = plant.mass_inv
     a = np.zeros((nx, nx))
-    b = np.zeros((nx, 2))
+    ni = len(plant.inputs)
+    b = np.zeros((nx, ni))
     a[:n, n : 2 * n] = np.eye(n)
     a[n : 2 * n, :n] = -minv @ k
     a[n : 2 * n, n : 2 * n] = -minv @ c
@@ -591,25 +695,32 @@ def linearize(plant: Plant) -> Linear:
     b[2 * n :, :] = el.B
     rows, dee, names, units = [], [], [], []
     for name, s in plant.sensors.items():
-        rows.append(s @ a[n : 2 * n])
-        dee.append(s @ b[n : 2 * n])
+        quantity = plant.quantities.get(name, "acceleration")
+        if quantity == "acceleration":
+            rows.append(s @ a[n : 2 * n])
+            dee.append(s @ b[n : 2 * n])
+        else:
+            row = np.zeros(nx)
+            row[(0 if quantity == "displacement" else n) : (n if quantity == "displacement" else 2 * n)] = s
+            rows.append(row)
+            dee.append(np.zeros(ni))
         names.append(name)
-        units.append("m/s^2")
-    for j, axis in enumerate("hv"):
+        units.append(topology.QUANTITIES[quantity])
+    for j, inp in enumerate(plant.inputs):
         cur = np.zeros(nx)
         cur[2 * n + j] = 1.0
         rows += [cur, plant.force_factor[j] * cur]
-        dee += [np.zeros(2), np.zeros(2)]
-        names += [f"i_{axis}", f"f_{axis}"]
+        dee += [np.zeros(ni), np.zeros(ni)]
+        names += [f"i_{inp[2:]}", f"f_{inp[2:]}"]
         units += ["A", "N"]
     for film in plant.films:
         row = np.zeros(nx)
         row[:n] = film.g
         rows.append(row)
-        dee.append(np.zeros(2))
+        dee.append(np.zeros(ni))
         names.append(f"d_{film.name}")
         units.append("m")
-    return Linear(a, b, np.array(rows), np.array(dee), plant.states, INPUTS, tuple(names), tuple(units))
+    return Linear(a, b, np.array(rows), np.array(dee), plant.states, plant.inputs, tuple(names), tuple(units))
 
 
 def jacobian_fd(plant: Plant, step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -629,15 +740,16 @@ def jacobian_fd(plant: Plant, step: float = 1e-6) -> tuple[np.ndarray, np.ndarra
     nx = len(plant.states)
     scale = np.full(nx, plant.h0)
     scale[2 * plant.n_dof :] = 1.0
-    x0, e0 = plant.x0, np.zeros(2)
+    ni = len(plant.inputs)
+    x0, e0 = plant.x0, np.zeros(ni)
     a = np.zeros((nx, nx))
     for j in range(nx):
         dx = np.zeros(nx)
         dx[j] = step * scale[j]
         a[:, j] = (rhs(plant, x0 + dx, e0) - rhs(plant, x0 - dx, e0)) / (2 * dx[j])
-    b = np.zeros((nx, 2))
-    for j in range(2):
-        de = np.zeros(2)
+    b = np.zeros((nx, ni))
+    for j in range(ni):
+        de = np.zeros(ni)
         de[j] = 1e-3
         b[:, j] = (rhs(plant, x0, e0 + de) - rhs(plant, x0, e0 - de)) / 2e-3
     return a, b
@@ -677,7 +789,7 @@ def rhs_many(plant: Plant, x: np.ndarray, e: np.ndarray) -> np.ndarray:
     x : numpy.ndarray
         States, shape (n_states, m) [state units].
     e : numpy.ndarray
-        Drive signals (e_h, e_v), shape (2, m) [V].
+        Drive signals in the order of :attr:`Plant.inputs`, shape (n_inputs, m) [V].
 
     Returns
     -------
@@ -689,7 +801,7 @@ def rhs_many(plant: Plant, x: np.ndarray, e: np.ndarray) -> np.ndarray:
     q, v, z = x[:n], x[n : 2 * n], x[2 * n :]
     d, d_dot = plant.rows @ q, plant.rows @ v
     spring = -plant.stiffness[:, None] * d
-    spring[plant.is_film] = bearing.pair_force(plant.pad, plant.h0, d[plant.is_film])
+    spring[plant.is_film] = plant.film_force(d[plant.is_film])
     forces = plant.rows.T @ (spring - plant.damping[:, None] * d_dot) + plant.electrical.F @ z + plant.preload[:, None]
     acc = plant.mass_inv @ forces
     el = plant.electrical

@@ -735,12 +735,12 @@ def chunk_size(base: Case, budget: int = CHUNK_BYTES) -> int:
 
 
 def _state(base: Case) -> tuple:  # Case holds a MappingProxyType, which does not pickle
-    return (base.name, base.title, base.chain, dict(base.values), base.overrides)
+    return (base.name, base.title, base.chain, dict(base.values), base.overrides, dict(base.machine))
 
 
 def _case(state: tuple) -> Case:
-    name, title, chain, values, overrides = state
-    return Case(name, title, chain, MappingProxyType(values), overrides)
+    name, title, chain, values, overrides, machine = state
+    return Case(name, title, chain, MappingProxyType(values), overrides, machine)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,877 @@
+"""The machine description: bodies, film pads, springs, drivers and sensors of a case's ``[machine]`` table.
+
+A case file lists the parts of its machine; :func:`describe` evaluates them into a
+:class:`Machine` of plain numbers, from which :func:`xtalk.model.assemble` builds the plant. The
+numeric fields are expressions over the case's parameter keys (``"table.mass +
+table.balance_mass"``), so each physical value keeps one unit and one source. Guide and worked
+example: docs/model-your-table.md; equations: docs/physics.md.
+
+**Frame and kinematics.** One machine frame, x and y horizontal, z up; every point (``at``,
+``centre``) is given in it at rest [m]. Rotations are small: a point ``r`` of a free body with
+mass centre ``c`` moves by ``u + theta x (r - c)``.
+
+- ``space = "planar"``: motion in the x-z plane. A free body has three coordinates (x, z,
+  theta), theta turning x towards z, so the point (X, Z) relative to the centre moves by
+  ``(x - Z theta, z + X theta)``; every direction has y = 0.
+- ``space = "spatial"``: a free body has six coordinates (x, y, z, rx, ry, rz), rotations about
+  the machine axes, right-handed.
+- A guided body (an armature on its flexures) has one coordinate, a translation along ``axis``.
+
+**Connections** are written as one row ``g`` each: the closing displacement along the
+connection's direction is ``d = g q`` (first body minus second). An opposed film pair has the
+force ``W(h0 + d) - W(h0 - d)`` of Eq. (2) along its normal (docs/physics.md §Hydrostatic films),
+a spring ``-k d``; a driver pushes along its direction at its point, ``F = Gamma i``, and sees
+the back-EMF ``Gamma g v``; a sensor reads ``g q`` (or its first or second derivative).
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import bearing
+from .case import Case
+from .errors import InputError
+
+__all__ = [
+    "FIELDS",
+    "GROUND",
+    "QUANTITIES",
+    "SPACES",
+    "TARGETS",
+    "Body",
+    "Driver",
+    "Film",
+    "Machine",
+    "PadType",
+    "Sensor",
+    "Spring",
+    "describe",
+    "expression_keys",
+    "referenced_keys",
+]
+
+#: The two kinds of machine: motion in the x-z plane, or in space.
+SPACES = ("planar", "spatial")
+
+#: Sensor quantities and their units.
+QUANTITIES = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
+
+#: Name of the fixed frame in ``between``.
+GROUND = "ground"
+
+#: What each field of each part kind holds: (form, unit, check, default). Forms: ``expr`` (one
+#: expression), ``point`` (three expressions [m]), ``vector`` (three plain numbers, normalised),
+#: ``name`` / ``names`` (part names), ``inertia`` (scalar, three principal values or 3 x 3).
+FIELDS: dict[str, dict[str, tuple[str, str, str, object]]] = {
+    "bodies": {
+        "mass": ("expr", "kg", "positive", None),
+        "inertia": ("inertia", "kg*m^2", "positive", ""),
+        "centre": ("point", "m", "any", (0, 0, 0)),
+        "coordinates": ("names", "", "", None),
+        "axis": ("vector", "1", "", ""),
+    },
+    "pads": {
+        "supply_pressure": ("expr", "Pa", "positive", None),
+        "outer_radius": ("expr", "m", "positive", None),
+        "inner_radius": ("expr", "m", "positive", None),
+        "capillary_radius": ("expr", "m", "positive", None),
+        "capillary_length": ("expr", "m", "positive", None),
+        "h0": ("expr", "m", "h0", None),
+        "damping": ("expr", "N*s/m", "nonnegative", None),
+    },
+    "films": {
+        "between": ("names", "", "", None),
+        "at": ("point", "m", "any", None),
+        "normal": ("vector", "1", "", None),
+        "pad": ("name", "", "", None),
+        "group": ("name", "", "", ""),
+    },
+    "springs": {
+        "between": ("names", "", "", None),
+        "at": ("point", "m", "any", ""),
+        "direction": ("vector", "1", "", ""),
+        "rotation": ("vector", "1", "", ""),
+        "stiffness": ("expr", "", "nonnegative", None),
+        "damping": ("expr", "", "nonnegative", None),
+    },
+    "drivers": {
+        "body": ("name", "", "", None),
+        "at": ("point", "m", "any", ""),
+        "direction": ("vector", "1", "", None),
+        "force_factor": ("expr", "T*m", "positive", None),
+        "inductance": ("expr", "H", "positive", None),
+        "resistance": ("expr", "ohm", "positive", None),
+        "gain": ("expr", "V/V", "positive", "amplifier.gain"),
+        "transconductance": ("expr", "A/V", "positive", "amplifier.transconductance"),
+        "sensor": ("name", "", "", ""),
+        "force_line": ("name", "", "", ""),
+    },
+    "sensors": {
+        "body": ("name", "", "", None),
+        "at": ("point", "m", "any", None),
+        "direction": ("vector", "1", "", None),
+        "quantity": ("name", "", "", "acceleration"),
+    },
+}
+
+#: The parts the effect library acts on, by role (``[machine.targets]``); docs/physics.md §Effects.
+TARGETS = {
+    "table": "body the gravity preload pushes down and the bending mode bends (gravity_preload, table_flexibility)",
+    "bending_films": "film group the bending shape enters (table_flexibility)",
+    "half_length": "key: half the span of the bending shape (table_flexibility)",
+    "housing": "guided body that rocks on its mounts (mount_pitch_compliance)",
+    "housing_films": "film group between the table and the housing (mount_pitch_compliance)",
+    "edge_sensor": "sensor whose transverse sensitivity the effect adds (sensor_cross_axis)",
+    "force_line": "key of the force-line height the effect shifts (force_height)",
+}
+
+_ROTATION_UNITS = {"stiffness": ("N/m", "N*m/rad"), "damping": ("N*s/m", "N*m*s/rad")}
+
+
+# --- expressions -----------------------------------------------------------------------------------
+
+
+def _dotted(node: ast.AST) -> str | None:
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        head = _dotted(node.value)
+        return None if head is None else f"{head}.{node.attr}"
+    return None
+
+
+def _parse(text: str, where: str) -> ast.AST:
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError:
+        raise InputError(
+            f"{where} = {text!r}: not an expression; expected parameter keys and numbers joined by + - * /, "
+            'e.g. "geometry.force_height + geometry.force_line_shift".'
+        ) from None
+    return tree.body
+
+
+def expression_keys(text: str, where: str = "expression") -> list[str]:
+    """The parameter keys an expression refers to, in order.
+
+    Parameters
+    ----------
+    text : str
+        Expression, e.g. ``"table.mass + table.balance_mass"``.
+    where : str
+        Named in the error message.
+
+    Returns
+    -------
+    list of str
+        Dotted keys.
+    """
+    keys: list[str] = []
+
+    def walk(node: ast.AST) -> None:
+        name = _dotted(node)
+        if name is not None:
+            keys.append(name)
+        elif isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
+            walk(node.left)
+            walk(node.right)
+        elif isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
+            walk(node.operand)
+        elif not (isinstance(node, ast.Constant) and type(node.value) in (int, float)):
+            raise InputError(
+                f"{where} = {text!r}: only parameter keys, numbers and + - * / are allowed; "
+                'expected e.g. "table.mass + table.balance_mass".'
+            )
+
+    walk(_parse(text, where))
+    return keys
+
+
+def _evaluate(case: Case, text: object, where: str) -> tuple[float, str | None]:
+    """Value [SI] and unit of an expression (None for a plain number)."""
+    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+        raise InputError(f"{where} = {text!r}: expected a number or an expression in quotes.")
+    if not isinstance(text, str):
+        return float(text), None
+    expression_keys(text, where)  # refuses what is not an expression
+
+    def ev(node: ast.AST) -> tuple[float, str | None]:
+        name = _dotted(node)
+        if name is not None:
+            if name not in case.values or isinstance(case.values[name].si, str):
+                raise InputError(
+                    f"{where} = {text!r}: {name} is not a numeric value of case {case.name}; expected a key "
+                    f'stated as {name.rsplit(".", 1)[-1]} = {{value = ..., unit = "...", source = "..."}} in '
+                    f"[{name.rsplit('.', 1)[0]}]."
+                )
+            return float(case.values[name].si), case.values[name].unit
+        if isinstance(node, ast.Constant):
+            return float(node.value), None
+        if isinstance(node, ast.UnaryOp):
+            v, u = ev(node.operand)
+            return (-v if isinstance(node.op, ast.USub) else v), u
+        assert isinstance(node, ast.BinOp)  # expression_keys admitted nothing else
+        (a, ua), (b, ub) = ev(node.left), ev(node.right)
+        if isinstance(node.op, (ast.Add, ast.Sub)):
+            if ua != ub and not (ua is None and a == 0) and not (ub is None and b == 0):
+                raise InputError(
+                    f"{where} = {text!r}: adds [{ua or 'number'}] and [{ub or 'number'}]; expected terms of one unit "
+                    "(a plain number has no unit or source: make it a parameter key)."
+                )
+            return (a + b if isinstance(node.op, ast.Add) else a - b), ua or ub
+        if isinstance(node.op, ast.Mult):
+            if ua is not None and ub is not None:
+                raise InputError(
+                    f"{where} = {text!r}: multiplies two keys; expected a key times a number (state a product as "
+                    "its own parameter with unit and source)."
+                )
+            return a * b, ua or ub
+        if ub is not None:
+            raise InputError(f"{where} = {text!r}: divides by a key; expected division by a number only.")
+        return a / b, ua
+
+    return ev(_parse(text, where))
+
+
+# --- parts -----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body: free (3 planar or 6 spatial coordinates) or guided (one translation).
+
+    Attributes
+    ----------
+    name : str
+        Part name.
+    mass : float
+        Mass [kg].
+    inertia : numpy.ndarray
+        Rotational inertia about the mass centre: (1, 1) planar, (3, 3) spatial, empty for a guided body [kg*m^2].
+    centre : numpy.ndarray
+        Mass centre in the machine frame [m].
+    coordinates : tuple of str
+        Names of its coordinates, translations first.
+    axis : numpy.ndarray or None
+        Unit direction of a guided body's translation; None for a free body [1].
+    """
+
+    name: str
+    mass: float
+    inertia: np.ndarray
+    centre: np.ndarray
+    coordinates: tuple[str, ...]
+    axis: np.ndarray | None
+
+    @property
+    def free(self) -> bool:
+        """True for a free body (translations and rotations), False for a guided one."""
+        return self.axis is None
+
+
+@dataclass(frozen=True)
+class PadType:
+    """An Eq. (2) pad type shared by the films that name it.
+
+    Attributes
+    ----------
+    name : str
+        Part name.
+    pad : bearing.Pad
+        Pad and restrictor geometry, supply pressure.
+    h0 : float
+        Initial film thickness of every film of this type [m].
+    damping : float
+        Viscous damping of one film [N*s/m].
+    keys : dict
+        Field -> the expression the case file gives for it (what an effect overrides).
+    """
+
+    name: str
+    pad: bearing.Pad
+    h0: float
+    damping: float
+    keys: dict[str, str]
+
+
+@dataclass(frozen=True)
+class Film:
+    """An opposed film pair between two bodies.
+
+    Attributes
+    ----------
+    name : str
+        Part name (outputs ``d_<name>``).
+    bodies : tuple of str
+        First and second body (or ``ground``); the closing displacement is first minus second.
+    at : numpy.ndarray
+        Point where the films act [m].
+    normal : numpy.ndarray
+        Unit normal of the films [1].
+    pad : str
+        Pad type.
+    group : str
+        Group name effects refer to (``base``, ``side``).
+    """
+
+    name: str
+    bodies: tuple[str, str]
+    at: np.ndarray
+    normal: np.ndarray
+    pad: str
+    group: str
+
+
+@dataclass(frozen=True)
+class Spring:
+    """A linear spring-damper, translational (``direction``) or rotational (``rotation``).
+
+    Attributes
+    ----------
+    name : str
+        Part name.
+    bodies : tuple of str
+        First and second body (or ``ground``).
+    at : numpy.ndarray
+        Point where it acts [m].
+    direction : numpy.ndarray or None
+        Unit direction of a translational spring [1].
+    rotation : numpy.ndarray or None
+        Unit rotation axis of a rotational spring [1].
+    stiffness : float
+        Stiffness [N/m or N*m/rad].
+    damping : float
+        Viscous damping [N*s/m or N*m*s/rad].
+    """
+
+    name: str
+    bodies: tuple[str, str]
+    at: np.ndarray
+    direction: np.ndarray | None
+    rotation: np.ndarray | None
+    stiffness: float
+    damping: float
+
+
+@dataclass(frozen=True)
+class Driver:
+    """An electro-dynamic driver: coil on a body, pushing along a line, fed by the case's amplifier.
+
+    Attributes
+    ----------
+    input : str
+        Input signal name (``e_h``); its current is ``i_h``, its force ``f_h``.
+    body : str
+        Body carrying the coil.
+    at : numpy.ndarray
+        Point on the line of action [m].
+    direction : numpy.ndarray
+        Unit direction of the force [1].
+    force_factor : float
+        Gamma = B l [T*m].
+    inductance : float
+        Coil inductance [H].
+    resistance : float
+        Coil resistance [ohm].
+    gain : float
+        Voltage gain of a voltage amplifier [V/V].
+    transconductance : float
+        Gain of a current amplifier [A/V].
+    sensor : str
+        Output on this drive's own axis (the test axis of its cross-talk ratio); empty if none.
+    """
+
+    input: str
+    body: str
+    at: np.ndarray
+    direction: np.ndarray
+    force_factor: float
+    inductance: float
+    resistance: float
+    gain: float
+    transconductance: float
+    sensor: str
+
+    @property
+    def suffix(self) -> str:
+        """What follows ``e_`` in the input name: the current is ``i_<suffix>``."""
+        return self.input[2:]
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A sensor on a body: a point, a direction and the quantity it reads.
+
+    Attributes
+    ----------
+    output : str
+        Output signal name.
+    body : str
+        Body it is mounted on.
+    at : numpy.ndarray
+        Mounting point [m].
+    direction : numpy.ndarray
+        Unit sensing direction [1].
+    quantity : str
+        ``acceleration``, ``velocity`` or ``displacement``.
+    """
+
+    output: str
+    body: str
+    at: np.ndarray
+    direction: np.ndarray
+    quantity: str
+
+    @property
+    def unit(self) -> str:
+        """Unit of the output."""
+        return QUANTITIES[self.quantity]
+
+
+@dataclass(frozen=True)
+class Machine:
+    """A machine as numbers: the parts of a case's ``[machine]`` table, evaluated.
+
+    Attributes
+    ----------
+    space : str
+        ``planar`` or ``spatial``.
+    bodies : tuple of Body
+        Bodies in the order of the case file; their coordinates in that order are the model's.
+    pads : dict
+        Pad types by name.
+    films, springs, drivers, sensors : tuple
+        Parts in the order of the case file.
+    targets : dict
+        Role -> part name (or key) the effects act on.
+    file : str
+        Case file the description was read from (for messages).
+    """
+
+    space: str
+    bodies: tuple[Body, ...]
+    pads: dict[str, PadType]
+    films: tuple[Film, ...]
+    springs: tuple[Spring, ...]
+    drivers: tuple[Driver, ...]
+    sensors: tuple[Sensor, ...]
+    targets: dict[str, str]
+    file: str
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """Mechanical coordinates, body by body."""
+        return tuple(c for b in self.bodies for c in b.coordinates)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Input names, one per driver."""
+        return tuple(d.input for d in self.drivers)
+
+    def body(self, name: str) -> Body:
+        """The body of that name.
+
+        Parameters
+        ----------
+        name : str
+            Body name.
+        """
+        return next(b for b in self.bodies if b.name == name)
+
+    def point_row(self, body: str, at: np.ndarray, direction: np.ndarray) -> dict[str, float]:
+        """Displacement of a body's point along a direction, per unit of each coordinate.
+
+        Parameters
+        ----------
+        body : str
+            Body name (``ground`` gives an empty row).
+        at : numpy.ndarray
+            The point [m].
+        direction : numpy.ndarray
+            Unit direction [1].
+
+        Returns
+        -------
+        dict
+            Coordinate -> coefficient [m per unit coordinate].
+        """
+        if body == GROUND:
+            return {}
+        b = self.body(body)
+        n = np.asarray(direction, dtype=float)
+        if not b.free:
+            return {b.coordinates[0]: float(n @ b.axis)}
+        r = np.asarray(at, dtype=float) - b.centre
+        if self.space == "planar":
+            x, z, th = b.coordinates
+            # (X, Z) moves by (x - Z theta, z + X theta)
+            return {x: float(n[0]), z: float(n[2]), th: float(-n[0] * r[2] + n[2] * r[0])}
+        moment = np.cross(r, n)  # n . (theta x r) = theta . (r x n)
+        return dict(zip(b.coordinates, [*map(float, n), *map(float, moment)], strict=True))
+
+    def rotation_row(self, body: str, axis: np.ndarray) -> dict[str, float]:
+        """Rotation of a body about an axis, per unit of each coordinate (empty for ground or a guided body).
+
+        Parameters
+        ----------
+        body : str
+            Body name.
+        axis : numpy.ndarray
+            Unit rotation axis [1].
+
+        Returns
+        -------
+        dict
+            Coordinate -> coefficient [rad per unit coordinate].
+        """
+        if body == GROUND or not self.body(body).free:
+            return {}
+        b = self.body(body)
+        a = np.asarray(axis, dtype=float)
+        if self.space == "planar":
+            return {b.coordinates[2]: float(-a[1])}  # theta turns x towards z: a rotation about -y
+        return dict(zip(b.coordinates[3:], map(float, a), strict=True))
+
+    def connection_row(self, bodies: tuple[str, str], at: np.ndarray, direction: np.ndarray) -> dict[str, float]:
+        """Closing displacement of a connection: first body's point minus the second's, along a direction.
+
+        Parameters
+        ----------
+        bodies : tuple of str
+            First and second body.
+        at : numpy.ndarray
+            The point [m].
+        direction : numpy.ndarray
+            Unit direction [1].
+
+        Returns
+        -------
+        dict
+            Coordinate -> coefficient [m per unit coordinate].
+        """
+        row = self.point_row(bodies[0], at, direction)
+        for k, v in self.point_row(bodies[1], at, direction).items():
+            row[k] = row.get(k, 0.0) - v
+        return row
+
+
+# --- reading ---------------------------------------------------------------------------------------
+
+
+def _fields(kind: str, name: str, raw: Mapping, where: str) -> dict:
+    fields = FIELDS[kind]
+    unknown = sorted(set(raw) - set(fields) - {"file"})
+    if unknown:
+        raise InputError(f"{where}: unknown field(s) {unknown}; expected some of {sorted(fields)}.")
+    out = {}
+    for field, (_, _, _, default) in fields.items():
+        if field in raw:
+            out[field] = raw[field]
+        elif default is None:
+            raise InputError(f"{where}: missing field {field!r}; expected {field} = ... (docs/model-your-table.md).")
+        else:
+            out[field] = default
+    return out
+
+
+def referenced_keys(machine: Mapping) -> set[str]:
+    """Every parameter key a raw ``[machine]`` table refers to (defaults included).
+
+    Parameters
+    ----------
+    machine : Mapping
+        The merged ``[machine]`` table of a case (:attr:`xtalk.case.Case.machine`).
+
+    Returns
+    -------
+    set of str
+        Dotted keys.
+    """
+    keys: set[str] = set()
+    for kind, fields in FIELDS.items():
+        for name, part in (machine.get(kind) or {}).items():
+            if not isinstance(part, Mapping):
+                continue
+            for field, (form, _, _, default) in fields.items():
+                value = part.get(field, default)
+                items = value if form in ("point", "inertia") and isinstance(value, (list, tuple)) else [value]
+                for item in items:
+                    for sub in item if isinstance(item, (list, tuple)) else [item]:
+                        if form in ("expr", "point", "inertia") and isinstance(sub, str) and sub:
+                            keys.update(expression_keys(sub, f"machine.{kind}.{name}.{field}"))
+    for role in ("half_length", "force_line"):
+        if isinstance((machine.get("targets") or {}).get(role), str):
+            keys.add(machine["targets"][role])
+    return keys
+
+
+def _scalar(case: Case, text: object, where: str, unit: str | tuple[str, ...], check: str) -> float:
+    value, got = _evaluate(case, text, where)
+    units = (unit,) if isinstance(unit, str) else unit
+    if got is None and value != 0:
+        raise InputError(
+            f"{where} = {text!r}: a plain number has no unit or source; expected a parameter key in "
+            f"[{' or '.join(units)}] (state the value once as key = {{value, unit, source}})."
+        )
+    if got is not None and got not in units:
+        raise InputError(f"{where} = {text!r} is in [{got}]; expected [{' or '.join(units)}].")
+    bad = {
+        "positive": value <= 0,
+        "nonnegative": value < 0,
+        "h0": not 1e-6 <= value <= 1e-3,
+        "any": not np.isfinite(value),
+    }[check]
+    if bad or not np.isfinite(value):
+        expected = {
+            "positive": "a positive value",
+            "nonnegative": "a value >= 0",
+            "h0": "1 um to 1 mm (where the film model means anything)",
+            "any": "a finite value",
+        }[check]
+        raise InputError(f"{where} = {text!r} gives {value:g} {units[0]}; expected {expected}.")
+    return value
+
+
+def _point(case: Case, raw: object, where: str) -> np.ndarray:
+    if not isinstance(raw, (list, tuple)) or len(raw) != 3:
+        raise InputError(f'{where} = {raw!r}: expected three coordinates [x, y, z], e.g. [0, 0, "table.top_height"].')
+    return np.array([_scalar(case, v, f"{where}[{k}]", "m", "any") for k, v in enumerate(raw)])
+
+
+def _vector(raw: object, where: str, space: str) -> np.ndarray:
+    ok = isinstance(raw, (list, tuple)) and len(raw) == 3
+    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw)  # type: ignore[union-attr]
+    v = np.array(raw, dtype=float) if ok else np.zeros(3)
+    if not ok or not np.all(np.isfinite(v)) or not np.any(v):
+        raise InputError(f"{where} = {raw!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
+    if space == "planar" and v[1] != 0 and "rotation" not in where:
+        raise InputError(f"{where} = {raw!r}: a planar machine moves in the x-z plane; expected y = 0.")
+    return v / np.linalg.norm(v)
+
+
+def _inertia(case: Case, raw: object, where: str, space: str) -> np.ndarray:
+    if space == "planar":
+        return np.array([[_scalar(case, raw, where, "kg*m^2", "positive")]])
+    if isinstance(raw, (list, tuple)) and len(raw) == 3 and all(not isinstance(r, (list, tuple)) for r in raw):
+        return np.diag([_scalar(case, r, f"{where}[{k}]", "kg*m^2", "positive") for k, r in enumerate(raw)])
+    if (
+        isinstance(raw, (list, tuple))
+        and len(raw) == 3
+        and all(isinstance(r, (list, tuple)) and len(r) == 3 for r in raw)
+    ):
+        m = np.array(
+            [
+                [_scalar(case, v, f"{where}[{i}][{j}]", "kg*m^2", "any") for j, v in enumerate(r)]
+                for i, r in enumerate(raw)
+            ]
+        )  # type: ignore[arg-type]
+        if not np.allclose(m, m.T, rtol=1e-12, atol=0) or np.any(np.linalg.eigvalsh(m) <= 0):
+            raise InputError(f"{where}: the inertia tensor must be symmetric and positive definite.")
+        return m
+    raise InputError(
+        f"{where} = {raw!r}: a spatial body needs its inertia about the mass centre as three principal "
+        'values ["table.ixx", "table.iyy", "table.izz"] or a 3 x 3 list of lists.'
+    )
+
+
+def _name(raw: object, where: str, known: Mapping | tuple | set | None = None, what: str = "") -> str:
+    if not isinstance(raw, str) or not raw:
+        raise InputError(f"{where} = {raw!r}: expected a name in quotes.")
+    if known is not None and raw not in known:
+        raise InputError(f"{where} = {raw!r}: no such {what}; expected one of {sorted(known)}.")
+    return raw
+
+
+def _between(raw: object, where: str, bodies: Mapping) -> tuple[str, str]:
+    names = {*bodies, GROUND}
+    if not isinstance(raw, (list, tuple)) or len(raw) != 2 or raw[0] == raw[1]:
+        raise InputError(
+            f'{where} = {raw!r}: expected two different bodies, e.g. ["table", "x_armature"] or ["z_armature", "ground"].'
+        )
+    return (_name(raw[0], where, names, "body"), _name(raw[1], where, names, "body"))
+
+
+def _body(case: Case, name: str, raw: dict, where: str, space: str) -> Body:
+    coords = raw["coordinates"]
+    if not isinstance(coords, (list, tuple)) or not all(isinstance(c, str) and c.isidentifier() for c in coords):
+        raise InputError(f'{where}.coordinates = {coords!r}: expected a list of names, e.g. ["x_t", "z_t", "theta_t"].')
+    mass = _scalar(case, raw["mass"], f"{where}.mass", "kg", "positive")
+    centre = _point(case, raw["centre"], f"{where}.centre")
+    free_n = 3 if space == "planar" else 6
+    if len(coords) == 1:
+        if raw["axis"] == "":
+            raise InputError(
+                f"{where}: a guided body (one coordinate) needs axis = [x, y, z], its direction of travel."
+            )
+        return Body(name, mass, np.zeros((0, 0)), centre, tuple(coords), _vector(raw["axis"], f"{where}.axis", space))
+    if len(coords) != free_n:
+        raise InputError(
+            f"{where}.coordinates = {coords!r}: expected one name (a guided body) or {free_n} "
+            f"({'x, z, theta' if space == 'planar' else 'x, y, z, rx, ry, rz'}) for a free body of a {space} machine."
+        )
+    if raw["axis"] != "":
+        raise InputError(f"{where}.axis: only a guided body (one coordinate) has an axis.")
+    if raw["inertia"] == "":
+        raise InputError(f"{where}: a free body needs inertia = ... about its mass centre [kg*m^2].")
+    return Body(name, mass, _inertia(case, raw["inertia"], f"{where}.inertia", space), centre, tuple(coords), None)
+
+
+def _pad(case: Case, name: str, raw: dict, where: str) -> PadType:
+    v = {f: _scalar(case, raw[f], f"{where}.{f}", FIELDS["pads"][f][1], FIELDS["pads"][f][2]) for f in FIELDS["pads"]}
+    if v["inner_radius"] >= v["outer_radius"]:
+        raise InputError(
+            f"{where}: inner_radius ({v['inner_radius']:g} m) must be smaller than outer_radius "
+            f"({v['outer_radius']:g} m); expected r_i < r_o."
+        )
+    pad = bearing.Pad(
+        supply_pressure=v["supply_pressure"],
+        outer_radius=v["outer_radius"],
+        inner_radius=v["inner_radius"],
+        capillary_radius=v["capillary_radius"],
+        capillary_length=v["capillary_length"],
+    )
+    keys = {f: str(raw[f]) for f in FIELDS["pads"]}
+    return PadType(name, pad, v["h0"], v["damping"], keys)
+
+
+def describe(case: Case) -> Machine:
+    """The machine of a case as numbers, every field checked.
+
+    Parameters
+    ----------
+    case : Case
+        The case (:attr:`xtalk.case.Case.machine` holds its ``[machine]`` table).
+
+    Returns
+    -------
+    Machine
+        Bodies, pad types, films, springs, drivers, sensors and effect targets.
+
+    Raises
+    ------
+    InputError
+        Naming the file, the part and the field, with the expected form.
+    """
+    raw = case.machine
+    files = raw.get("files", {})
+
+    def at(kind: str, name: str) -> str:
+        return f"{files.get(f'{kind}.{name}', case.chain[-1])}: machine.{kind}.{name}"
+
+    space = raw.get("space", "planar")
+    if space not in SPACES:
+        raise InputError(f"{case.chain[-1]}: machine.space = {space!r}; expected one of {list(SPACES)}.")
+    parts = {kind: dict(raw.get(kind) or {}) for kind in FIELDS}
+    for kind in ("bodies", "pads", "films", "drivers", "sensors"):
+        if not parts[kind]:
+            raise InputError(
+                f"{case.chain[-1]}: machine.{kind} is empty; expected at least one [machine.{kind}.<name>] table "
+                "(docs/model-your-table.md)."
+            )
+    f = {kind: {n: _fields(kind, n, p, at(kind, n)) for n, p in parts[kind].items()} for kind in FIELDS}
+    bodies = {n: _body(case, n, r, at("bodies", n), space) for n, r in f["bodies"].items()}
+    coords = [c for b in bodies.values() for c in b.coordinates]
+    if len(set(coords)) != len(coords):
+        raise InputError(f"{case.chain[-1]}: machine.bodies: coordinate names repeat ({coords}); expected each once.")
+    pads = {n: _pad(case, n, r, at("pads", n)) for n, r in f["pads"].items()}
+    films = []
+    for n, r in f["films"].items():
+        w = at("films", n)
+        films.append(
+            Film(
+                n,
+                _between(r["between"], f"{w}.between", bodies),
+                _point(case, r["at"], f"{w}.at"),
+                _vector(r["normal"], f"{w}.normal", space),
+                _name(r["pad"], f"{w}.pad", pads, "pad type"),
+                _name(r["group"], f"{w}.group") if r["group"] else n,
+            )
+        )
+    springs = []
+    for n, r in f["springs"].items():
+        w = at("springs", n)
+        pair = _between(r["between"], f"{w}.between", bodies)
+        if (r["direction"] == "") == (r["rotation"] == ""):
+            raise InputError(
+                f"{w}: expected either direction = [x, y, z] (a translational spring) or rotation = [x, y, z] (a rotational one)."
+            )
+        rot = r["rotation"] != ""
+        if rot and space == "planar":
+            axis = _vector(r["rotation"], f"{w}.rotation", space)
+            if abs(axis[1]) != 1.0:
+                raise InputError(
+                    f"{w}.rotation = {r['rotation']!r}: a planar machine rotates about y; expected [0, 1, 0]."
+                )
+        first = pair[0] if pair[0] != GROUND else pair[1]
+        point = bodies[first].centre if r["at"] == "" else _point(case, r["at"], f"{w}.at")
+        units = {k: u[1 if rot else 0] for k, u in _ROTATION_UNITS.items()}
+        springs.append(
+            Spring(
+                n,
+                pair,
+                point,
+                None if rot else _vector(r["direction"], f"{w}.direction", space),
+                _vector(r["rotation"], f"{w}.rotation", space) if rot else None,
+                _scalar(case, r["stiffness"], f"{w}.stiffness", units["stiffness"], "nonnegative"),
+                _scalar(case, r["damping"], f"{w}.damping", units["damping"], "nonnegative"),
+            )
+        )
+    sensors = []
+    for n, r in f["sensors"].items():
+        w = at("sensors", n)
+        body = _name(r["body"], f"{w}.body", bodies, "body")
+        sensors.append(
+            Sensor(
+                n,
+                body,
+                _point(case, r["at"], f"{w}.at"),
+                _vector(r["direction"], f"{w}.direction", space),
+                _name(r["quantity"], f"{w}.quantity", QUANTITIES, "quantity"),
+            )
+        )
+    drivers = []
+    for n, r in f["drivers"].items():
+        w = at("drivers", n)
+        if not (n.startswith("e_") and len(n) > 2 and n.isidentifier()):
+            raise InputError(
+                f"{w}: a driver is named after its input signal; expected e_<axis>, e.g. [machine.drivers.e_x]."
+            )
+        body = _name(r["body"], f"{w}.body", bodies, "body")
+        num = {
+            k: _scalar(case, r[k], f"{w}.{k}", FIELDS["drivers"][k][1], "positive")
+            for k in ("force_factor", "inductance", "resistance", "gain", "transconductance")
+        }
+        drivers.append(
+            Driver(
+                n,
+                body,
+                bodies[body].centre if r["at"] == "" else _point(case, r["at"], f"{w}.at"),
+                _vector(r["direction"], f"{w}.direction", space),
+                sensor=_name(r["sensor"], f"{w}.sensor", {s.output for s in sensors}, "sensor") if r["sensor"] else "",
+                **num,
+            )
+        )
+    names = [*coords, *(s.output for s in sensors), *(d.input for d in drivers)]
+    if len(set(names)) != len(names):
+        raise InputError(f"{case.chain[-1]}: machine: coordinate, sensor and input names must differ; got {names}.")
+    targets = dict(raw.get("targets") or {})
+    unknown = sorted(set(targets) - set(TARGETS))
+    if unknown:
+        raise InputError(
+            f"{case.chain[-1]}: machine.targets has unknown role(s) {unknown}; expected some of {sorted(TARGETS)}."
+        )
+    return Machine(
+        space,
+        tuple(bodies.values()),
+        pads,
+        tuple(films),
+        tuple(springs),
+        tuple(drivers),
+        tuple(sensors),
+        targets,
+        case.chain[-1],
+    )
