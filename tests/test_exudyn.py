@@ -1,28 +1,39 @@
-"""Independent check against a multibody engine: the basic case rebuilt in Exudyn.
+"""Independent check against a multibody engine: the case's machine rebuilt in Exudyn.
 
 The paper's authors checked their model in RecurDyn; this is the equivalent with the open engine
-Exudyn. The machine is rebuilt from the case *values* (masses, inertia, pad points and normals,
-springs, driver), not from xtalk's assembled matrices: Exudyn's own planar rigid body for the
-table (exact rotations), guided 1-D masses for the armatures, the four opposed film pairs as
-user-defined Cartesian connectors between the exact pad points with the full Eq. (2) law
-W(h0 + d) - W(h0 - d) (the law itself comes from :func:`xtalk.bearing.load`, which
-tests/test_oracle.py checks against sympy), the suspension and the mounts as coordinate
-spring-dampers to ground. Paper z is Exudyn's y, the pitch is the rotation about Exudyn's z.
+Exudyn (issue 10 §3). The Exudyn system is built from the case's machine description
+(:func:`xtalk.topology.describe`: bodies, pad types, film pairs, springs, drivers, sensors), not
+from xtalk's assembled rows or matrices, by one builder for planar and spatial machines:
 
-The builder is split in two so that a three-axis case can reuse it: :func:`planar_machine` turns
-a case into a plain description (bodies, film pairs, springs, drivers, sensors) and
-:func:`build` turns any such description into an Exudyn system.
+- a free body of a planar machine is Exudyn's planar rigid body (x, z and the pitch, exact
+  rotations); the machine's x-z plane is Exudyn's x-y plane (machine z is Exudyn y), and xtalk's
+  theta (turning x towards z) is Exudyn's rotation about its z axis;
+- a free body of a spatial machine is Exudyn's rigid body with Tait-Bryan rotations about the
+  machine axes (``NodeRigidBodyRxyz``, exact rotations), its node at the mass centre, with the
+  full inertia tensor about it;
+- a guided armature is a ``Node1D`` with an ``ObjectMass1D`` whose reference rotation turns its
+  local x onto the axis. (Pitfall: the same mass on a ``NodeGenericODE2`` gave a numerically
+  differentiated stiffness with a zero column for that coordinate together with user-function
+  connectors, so wrong eigenfrequencies; on ``Node1D`` it is right.);
+- every opposed film pair is a user-function Cartesian connector between the exact points of its
+  two bodies, with the full Eq. (2) law W(h0 + d) - W(h0 - d) along its normal (its own
+  implementation of Eq. (2)-(3) below, :func:`eq2_load`, not :mod:`xtalk.bearing`), plus the
+  viscous damping of its two films;
+- a translational spring-damper is a user-function connector along its direction;
+- a driver is a prescribed force along its line of action at its point.
 
-What is compared (issue 10 §3):
+Exudyn has no coil circuit. What is compared, for the paper's basic case (planar) and the
+three-axis example (spatial, ``cases/three_axis.toml``):
 
-(a) the undamped mechanical eigenfrequencies (Exudyn's ComputeODE2Eigenvalues) and the linearised
-    M, K, D (ComputeLinearizedSystem) with xtalk's ``model.matrices`` and mass matrix;
-(b) the steady-state sensor accelerations at a high drive level (side films swinging by ~32 % of
-    h0), Exudyn's explicit RK4 against ``timedomain.check``. Exudyn has no coil circuit, so (b)
-    uses the case with a current-mode amplifier, whose coil current does not depend on the
-    mechanics (no back-EMF path, ``Electrical.V == 0``) and is a first-order lag of the drive;
-    its steady-state phasor is written down from the case values and applied in Exudyn as a
-    prescribed force on the horizontal armature;
+(a) the undamped mechanical eigenfrequencies (Exudyn's ComputeODE2Eigenvalues) with xtalk's K and
+    M, and the linearised M, K, D (ComputeLinearizedSystem) with ``plant.mass`` and
+    ``model.matrices``, entry by entry;
+(b) the steady-state sensor accelerations and film closings at a high drive level (films swinging
+    by tens of per cent of h0), Exudyn's explicit RK4 against xtalk's nonlinear steady state:
+    ``timedomain.check`` for basic, xtalk's periodic solution of ``model.rhs`` for three_axis.
+    Both use the case with a current-mode amplifier, whose coil current does not depend on the
+    mechanics (``Electrical.V == 0``) and is a first-order lag of the drive; its steady-state
+    phasor is written down from the case values and applied in Exudyn as the prescribed force;
 (c) the coil circuits on their own: the voltage-mode FRFs (currents and sensors per drive volt)
     against the textbook shaker equations (L di/dt + R i + Gamma v = u, force Gamma i) closed
     around Exudyn's linearised mechanics.
@@ -30,6 +41,7 @@ What is compared (issue 10 §3):
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -38,124 +50,36 @@ import exudyn.itemInterface as eii
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from exudyn.rigidBodyUtilities import RigidBodyInertia
 
-from xtalk import bearing, case, frequency, model, timedomain
+from xtalk import case, frequency, model, timedomain, topology
 
 #: Undamped mechanical eigenfrequencies and linearised matrices, Exudyn vs xtalk. Issue 10 §3 a asks
-#: 0.1 %; they agree to 3e-10 (Exudyn differentiates the film user functions numerically), and
-#: 0.1 % would let a lost 7.8 mm force height through (it moves the frequencies by only 1.5e-4) [1].
+#: 0.1 %; they agree to about 1e-9 (Exudyn differentiates the film user functions numerically), and
+#: 0.1 % would let a lost 7.8 mm force height through (it moves the basic frequencies by only 1.5e-4) [1].
 EIGEN_RTOL = 1e-6
-#: Steady-state sensor amplitude at the drive frequency, Exudyn vs xtalk (issue 10 §3 b) [1].
+#: Steady-state fundamental of each sensor and film closing, Exudyn vs xtalk (issue 10 §3 b) [1].
 STEADY_RTOL = 1e-2
-#: Drive frequency of (b): just above the pitch mode (90 Hz), where the horizontal drive leaks into
-#: the vertical edge sensor most and the film nonlinearity shows in that channel [Hz].
-DRIVE_HZ = 100.0
-#: Drive level of (b), a multiple of the case's e_d; the side films then swing by about 32 % of h0 [1].
-DRIVE_LEVEL = 30.0
 
 
-# --- the machine as a plain description (what issue 10 §1 will put in the case file) -----------
+# --- the film law, written down again from Eq. (2)-(3) ---------------------------------------------
 
 
-@dataclass(frozen=True)
-class Body:
-    """A rigid body: ``planar`` (x, z, pitch about its mass centre) or guided along ``axis``."""
+def eq2_load(pad: topology.PadType, h: float) -> float:
+    """Film load W(h) = p_s A_e / (1 + K_B h^3 / K_C) of Eq. (2)-(3), from the pad's dimensions [N].
 
-    name: str
-    mass: float  # [kg]
-    inertia: float  # pitch inertia about the mass centre, 0 for a guided body [kg*m^2]
-    axis: tuple[float, float] | None  # unit line of a guided body in (x, z), None for a planar one
-
-
-@dataclass(frozen=True)
-class FilmPair:
-    """An opposed film pair between a point of ``body`` and ``other`` along ``normal``.
-
-    The closing displacement is ``d = (p_body - p_other) . normal``; the film whose gap is
-    ``h0 - d`` lies on the +normal side of the point.
+    K_B = pi / (6 ln(r_o/r_i)), K_C = pi r_c^4 / (8 l), A_e = pi (r_o^2 - r_i^2) / (2 ln(r_o/r_i));
+    written here from the formula (docs/physics.md §Film law), sharing no code with xtalk.bearing.
     """
-
-    name: str
-    body: str
-    point: tuple[float, float]  # in body coordinates relative to the mass centre (x, z) [m]
-    other: str
-    normal: tuple[float, float]
-
-
-@dataclass(frozen=True)
-class Spring:
-    """A linear spring-damper from a guided body to ground along its axis."""
-
-    name: str
-    body: str
-    stiffness: float  # [N/m]
-    damping: float  # [N*s/m]
+    p = pad.pad
+    log = np.log(p.outer_radius / p.inner_radius)
+    k_b = np.pi / (6.0 * log)
+    k_c = np.pi * p.capillary_radius**4 / (8.0 * p.capillary_length)
+    area = np.pi * (p.outer_radius**2 - p.inner_radius**2) / (2.0 * log)
+    return p.supply_pressure * area / (1.0 + k_b * h**3 / k_c)
 
 
-@dataclass(frozen=True)
-class Sensor:
-    """An accelerometer on ``body`` at ``point`` along ``direction``."""
-
-    name: str
-    body: str
-    point: tuple[float, float]  # [m]
-    direction: tuple[float, float]
-
-
-@dataclass(frozen=True)
-class Machine:
-    """Bodies, film pairs (with their pad and h0), springs, driven bodies and sensors."""
-
-    bodies: tuple[Body, ...]
-    films: tuple[FilmPair, ...]
-    pad: bearing.Pad
-    h0: float  # [m]
-    film_damping: float  # viscous damping of one pair (both films) [N*s/m]
-    springs: tuple[Spring, ...]
-    drivers: dict[str, str]  # drive input -> guided body the coil force acts on (along its axis)
-    sensors: tuple[Sensor, ...]
-
-
-def planar_machine(c: case.Case) -> Machine:
-    """The paper's two-axis table from the case values (a case with effects is refused: not modelled here)."""
-    if c.effects:
-        raise ValueError(f"planar_machine: effects {sorted(c.effects)} are not modelled in the Exudyn rebuild")
-    z_s = c["geometry.force_height"] + c["geometry.force_line_shift"]
-    b = c["geometry.side_pad_half_span"]
-    x_b, a = c["geometry.base_pad_offset"], c["geometry.base_pad_half_span"]
-    return Machine(
-        bodies=(
-            Body("table", c["table.mass"] + c["table.balance_mass"], c["table.inertia"], None),
-            Body("h_armature", c["h_armature.mass"], 0.0, (1.0, 0.0)),
-            Body("v_armature", c["v_armature.mass"], 0.0, (0.0, 1.0)),
-        ),
-        films=(
-            FilmPair("side_upper", "table", (0.0, z_s + b), "h_armature", (1.0, 0.0)),
-            FilmPair("side_lower", "table", (0.0, z_s - b), "h_armature", (1.0, 0.0)),
-            FilmPair("base_left", "table", (x_b - a, 0.0), "v_armature", (0.0, 1.0)),
-            FilmPair("base_right", "table", (x_b + a, 0.0), "v_armature", (0.0, 1.0)),
-        ),
-        pad=model.pad(c),
-        h0=c["bearing.h0"],
-        film_damping=2.0 * c["bearing.damping"],  # the case value is per film, a pair has two
-        springs=(
-            Spring(
-                "h_suspension",
-                "h_armature",
-                c["h_armature.suspension_stiffness"],
-                c["h_armature.suspension_damping"],
-            ),
-            Spring("mounts", "v_armature", c["v_armature.mount_stiffness"], c["v_armature.mount_damping"]),
-        ),
-        drivers={"e_h": "h_armature", "e_v": "v_armature"},
-        sensors=(
-            Sensor("a_h_center", "table", (0.0, c["table.top_height"]), (1.0, 0.0)),
-            Sensor("a_v_edge", "table", (c["table.half_length"], 0.0), (0.0, 1.0)),
-        ),
-    )
-
-
-# --- the description in Exudyn -----------------------------------------------------------------
+# --- the machine description in Exudyn --------------------------------------------------------------
 
 
 @dataclass
@@ -164,178 +88,351 @@ class Built:
 
     sc: exu.SystemContainer  # kept: the system lives only as long as its container
     mbs: exu.MainSystem
-    sensors: dict[str, int]  # machine sensor name -> Exudyn sensor (acceleration, 3-D)
+    machine: topology.Machine
+    sensors: dict[str, int]  # machine sensor output -> Exudyn sensor (3-D vector)
     film_sensors: dict[str, int]  # film pair name -> Exudyn sensor of the connector displacement
-    coordinates: dict[str, list[int]]  # body name -> its indices in Exudyn's ODE2 coordinate vector
+    film_rest: dict[str, float]  # film pair name -> the normal component of that displacement at rest [m]
+    coordinates: np.ndarray  # Exudyn's ODE2 coordinates per machine coordinate at small motion, q_exu = T q
+
+    def linearised(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exudyn's linearised M, K, D at rest in the machine's coordinates (``T^T X T``)."""
+        t = self.coordinates
+        return tuple(t.T @ x @ t for x in self.mbs.ComputeLinearizedSystem())
 
 
-def _xyz(v: tuple[float, float]) -> list[float]:
-    return [v[0], v[1], 0.0]  # paper (x, z) -> Exudyn (x, y)
+def exudyn_frame(m: topology.Machine, v: np.ndarray) -> np.ndarray:
+    """A machine-frame direction in Exudyn's frame: identity in space; a planar machine's (x, z) is Exudyn's (x, y)."""
+    v = np.asarray(v, dtype=float)
+    return v.copy() if m.space == "spatial" else np.array([v[0], v[2], 0.0])
 
 
-def build(m: Machine, forces: dict[str, Callable[[float], float]] | None = None) -> Built:
-    """Exudyn system of a machine; ``forces`` maps drive inputs to prescribed coil forces f(t) [N]."""
+def exudyn_origin(m: topology.Machine) -> np.ndarray:
+    """The machine point placed at Exudyn's origin: where the free bodies' connection points have no normal coordinate [m].
+
+    A pure translation of the frame (least squares over the films and springs on a free body),
+    chosen for Exudyn's forward-difference Jacobian: it perturbs a coordinate by 1e-9 m, and a
+    point 0.25 m from the origin along its connection's direction carries a position roundoff of
+    0.25 x 1.1e-16 m, 3e-8 of that step (measured on three_axis with the machine's own origin: K
+    off by 2.8e-8 of its largest entry, the suspension modes by 2.2e-5). For the same reason a
+    guided body's node and the ground end of a connection sit at Exudyn's origin: a guided body
+    does not rotate, so where along its guide it sits has no physics; neither has where a
+    connection's fixed end is, as its force acts along a fixed direction and its rest
+    displacement is subtracted.
+    """
+    rows = [(f.normal, f.at) for f in m.films if any(b != topology.GROUND and m.body(b).free for b in f.bodies)]
+    rows += [
+        (s.direction, s.at)
+        for s in m.springs
+        if s.direction is not None and any(b != topology.GROUND and m.body(b).free for b in s.bodies)
+    ]
+    if not rows:
+        return np.zeros(3)
+    normals = np.array([n for n, _ in rows])
+    return np.linalg.lstsq(normals, np.array([n @ p for n, p in rows]), rcond=None)[0]
+
+
+def _guide_rotation(axis: np.ndarray) -> list[list[float]]:
+    """A rotation matrix whose first column is ``axis``: the local x of an ObjectMass1D along its guide."""
+    a = axis / np.linalg.norm(axis)
+    helper = np.eye(3)[int(np.argmin(np.abs(a)))]
+    b = np.cross(a, helper)
+    b /= np.linalg.norm(b)
+    return np.column_stack([a, b, np.cross(a, b)]).tolist()
+
+
+def build(m: topology.Machine, forces: dict[str, Callable[[float], float]] | None = None) -> Built:
+    """Exudyn system of a machine description.
+
+    ``forces`` maps drive inputs to prescribed coil forces f(t) along the driver's line of action [N].
+    """
+    if any(s.rotation is not None for s in m.springs):
+        raise ValueError("build: rotational springs are not modelled in the Exudyn rebuild")
+    origin = exudyn_origin(m)
+
+    def place(p: np.ndarray) -> np.ndarray:
+        """A machine point in Exudyn's frame [m]."""
+        return exudyn_frame(m, p - origin)
+
     sc = exu.SystemContainer()
     mbs = sc.AddSystem()
-    ground_node = mbs.AddNode(eii.NodePointGround())
-    ground_coord = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=ground_node, coordinate=0))
+    ground = mbs.AddObject(eii.ObjectGround(referencePosition=[0.0, 0.0, 0.0]))
     objects, nodes = {}, {}
-    for body in m.bodies:  # every body's mass centre at the origin in the reference configuration
-        if body.axis is None:
-            nodes[body.name] = mbs.AddNode(eii.NodeRigidBody2D(referenceCoordinates=[0.0, 0.0, 0.0]))
-            objects[body.name] = mbs.AddObject(
-                eii.ObjectRigidBody2D(mass=body.mass, inertia=body.inertia, nodeNumber=nodes[body.name])
-            )
-        else:
-            ux, uz = body.axis
-            rotation = [[ux, -uz, 0.0], [uz, ux, 0.0], [0.0, 0.0, 1.0]]  # local x along the guide
+    for body in m.bodies:  # every node at the body's mass centre, unrotated at rest
+        c = place(body.centre)
+        if not body.free:  # at Exudyn's origin (exudyn_origin says why)
             nodes[body.name] = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0]))
             objects[body.name] = mbs.AddObject(
-                eii.ObjectMass1D(mass=body.mass, nodeNumber=nodes[body.name], referenceRotation=rotation)
+                eii.ObjectMass1D(
+                    mass=body.mass,
+                    nodeNumber=nodes[body.name],
+                    referencePosition=[0.0, 0.0, 0.0],
+                    referenceRotation=_guide_rotation(exudyn_frame(m, body.axis)),
+                )
             )
-    film_sensors = {}
-    for film in m.films:
-        on_body = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=objects[film.body], localPosition=_xyz(film.point)))
-        on_other = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=objects[film.other], localPosition=[0.0, 0.0, 0.0]))
-        normal = np.array(_xyz(film.normal))
-        d_ref = float(normal @ _xyz(film.point))  # closing displacement of the reference configuration
-
-        # Exudyn applies +f to marker 0 (the other body) and -f to marker 1 (the pad point): the
-        # pair's force on the point, W(h0 + d) - W(h0 - d) along the normal, is -f
-        def film_force(mbs, t, item, disp, vel, k, c, offset, n=normal, d_ref=d_ref):
-            d = float(n @ disp) - d_ref
-            w = bearing.load(m.pad, m.h0 - d) - bearing.load(m.pad, m.h0 + d)
-            return list((w + m.film_damping * float(n @ vel)) * n)
-
-        connector = mbs.AddObject(
-            eii.ObjectConnectorCartesianSpringDamper(
-                markerNumbers=[on_other, on_body], springForceUserFunction=film_force
+        elif m.space == "planar":
+            nodes[body.name] = mbs.AddNode(eii.NodeRigidBody2D(referenceCoordinates=[c[0], c[1], 0.0]))
+            objects[body.name] = mbs.AddObject(
+                eii.ObjectRigidBody2D(mass=body.mass, inertia=float(body.inertia[0, 0]), nodeNumber=nodes[body.name])
             )
+        else:
+            # node at Exudyn's origin, mass centre offset from it (exudyn_origin says why); Exudyn's
+            # RigidBodyInertia moves the tensor about the mass centre to the node (parallel axes)
+            inertia = RigidBodyInertia(mass=body.mass, inertiaTensor=body.inertia, com=c, inertiaTensorAtCOM=True)
+            nodes[body.name] = mbs.AddNode(eii.NodeRigidBodyRxyz(referenceCoordinates=[0.0] * 6))
+            objects[body.name] = mbs.AddObject(
+                eii.ObjectRigidBody(
+                    mass=body.mass,
+                    inertia=list(inertia.GetInertia6D()),
+                    centerOfMass=list(c),
+                    nodeNumber=nodes[body.name],
+                )
+            )
+
+    def point(body: str, at: np.ndarray) -> tuple[int, np.ndarray]:
+        """A position marker at a machine point of a body, and where that marker is at rest (Exudyn frame)."""
+        if body == topology.GROUND or not m.body(body).free:
+            # a guided body does not rotate: every point moves with its node; the ground end is fixed
+            number = ground if body == topology.GROUND else objects[body]
+            return mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=number, localPosition=[0.0] * 3)), np.zeros(3)
+        p = place(at)
+        node = place(m.body(body).centre) if m.space == "planar" else np.zeros(3)
+        return mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=objects[body], localPosition=(p - node).tolist())), p
+
+    def connector(bodies: tuple[str, str], at: np.ndarray, direction: np.ndarray, law: Callable) -> tuple[int, float]:
+        """A Cartesian connector from the second body's point to the first's with a force law along a direction.
+
+        ``law(d, d_dot)`` is the force on the first body along the direction for the closing
+        displacement d = (first point - second point) . direction [N]. Exudyn's connector
+        displacement is marker 1 minus marker 0 and its user force f acts as -f on marker 1.
+        """
+        first, p1 = point(bodies[0], at)
+        second, p2 = point(bodies[1], at)
+        n = exudyn_frame(m, direction)
+        rest = float(n @ (p1 - p2))
+
+        def force(mbs, t, item, disp, vel, k, c, offset, n=n, rest=rest):
+            return list(-law(float(n @ disp) - rest, float(n @ vel)) * n)
+
+        obj = mbs.AddObject(
+            eii.ObjectConnectorCartesianSpringDamper(markerNumbers=[second, first], springForceUserFunction=force)
         )
+        return obj, rest
+
+    film_sensors, film_rest = {}, {}
+    for film in m.films:
+        pad = m.pads[film.pad]
+        c_pair = 2.0 * pad.damping  # the pad type's damping is per film; a pair has two
+
+        def film_law(d, d_dot, pad=pad, c_pair=c_pair):
+            return eq2_load(pad, pad.h0 + d) - eq2_load(pad, pad.h0 - d) - c_pair * d_dot
+
+        obj, film_rest[film.name] = connector(film.bodies, film.at, film.normal, film_law)
         film_sensors[film.name] = mbs.AddSensor(
             eii.SensorObject(
-                objectNumber=connector,
+                objectNumber=obj,
                 outputVariableType=exu.OutputVariableType.Displacement,
                 storeInternal=True,
                 writeToFile=False,
             )
         )
-    coordinate = {
-        b.name: mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=nodes[b.name], coordinate=0))
-        for b in m.bodies
-        if b.axis is not None
-    }
     for s in m.springs:
-        mbs.AddObject(
-            eii.ObjectConnectorCoordinateSpringDamper(
-                markerNumbers=[ground_coord, coordinate[s.body]], stiffness=s.stiffness, damping=s.damping
-            )
-        )
+        connector(s.bodies, s.at, s.direction, lambda d, d_dot, s=s: -s.stiffness * d - s.damping * d_dot)
+    drivers = {d.input: d for d in m.drivers}
     for name, f in (forces or {}).items():
+        d = drivers[name]
+        marker, _ = point(d.body, d.at)
+        n = exudyn_frame(m, d.direction)
         mbs.AddLoad(
-            eii.LoadCoordinate(
-                markerNumber=coordinate[m.drivers[name]], loadUserFunction=lambda mbs, t, load, f=f: f(t)
+            eii.LoadForceVector(
+                markerNumber=marker, loadVectorUserFunction=lambda mbs, t, load, f=f, n=n: list(f(t) * n)
             )
         )
-    sensors = {
-        s.name: mbs.AddSensor(
+    quantity = {
+        "acceleration": exu.OutputVariableType.Acceleration,
+        "velocity": exu.OutputVariableType.Velocity,
+        "displacement": exu.OutputVariableType.Displacement,
+    }
+    sensors = {}
+    for s in m.sensors:
+        b = m.body(s.body)
+        node = place(b.centre) if m.space == "planar" else np.zeros(3)
+        local = place(s.at) - node if b.free else np.zeros(3)
+        sensors[s.output] = mbs.AddSensor(
             eii.SensorBody(
                 bodyNumber=objects[s.body],
-                localPosition=_xyz(s.point),
-                outputVariableType=exu.OutputVariableType.Acceleration,
+                localPosition=local.tolist(),
+                outputVariableType=quantity[s.quantity],
                 storeInternal=True,
                 writeToFile=False,
             )
         )
-        for s in m.sensors
-    }
     mbs.Assemble()
-    coordinates = {
-        body.name: [mbs.GetNodeODE2Index(nodes[body.name]) + k for k in range(3 if body.axis is None else 1)]
-        for body in m.bodies
+    # a planar node is the mass centre; a spatial node is Exudyn's origin o, which moves by
+    # u_c + theta x (o - c) = u_c - skew(o - c) theta at small rotations
+    t = np.zeros((mbs.systemData.ODE2Size(), len(m.coordinates)))
+    col = 0
+    for body in m.bodies:
+        row, n = mbs.GetNodeODE2Index(nodes[body.name]), len(body.coordinates)
+        t[row : row + n, col : col + n] = np.eye(n)  # Exudyn's node order is xtalk's: translations, rotations
+        if body.free and m.space == "spatial":
+            r = -place(body.centre)
+            t[row : row + 3, col + 3 : col + 6] = -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+        col += n
+    return Built(sc, mbs, m, sensors, film_sensors, film_rest, t)
+
+
+def machine_of(c: case.Case) -> topology.Machine:
+    """The case's machine description (a case with effects is refused: effects are not modelled here)."""
+    if c.effects:
+        raise ValueError(f"machine_of: effects {sorted(c.effects)} are not modelled in the Exudyn rebuild")
+    return topology.describe(c)
+
+
+# --- cases --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def three_axis() -> case.Case:
+    return case.load("three_axis")
+
+
+def _skewed(c: case.Case) -> case.Case:
+    """three_axis with an off-centre mass centre, a full inertia tensor and unequal force heights.
+
+    Every coupling term of the spatial kinematics and the products of inertia then show in the
+    matrices: the table's centre moves off the origin (the films and sensors stay where they are),
+    its inertia gets products of inertia, and the X and Y drive lines sit at different heights.
+    """
+    raw = {kind: dict(parts) if isinstance(parts, dict) else parts for kind, parts in c.machine.items()}
+    table = dict(raw["bodies"]["table"])
+    table["centre"] = [
+        "0.1 * geometry.side_pad_half_span",
+        "-0.2 * geometry.side_pad_half_span",
+        "0.05 * table.top_height",
+    ]
+    table["inertia"] = [
+        ["table.ixx", "0.08 * table.izz", "-0.05 * table.izz"],
+        ["0.08 * table.izz", "table.iyy", "0.03 * table.izz"],
+        ["-0.05 * table.izz", "0.03 * table.izz", "table.izz"],
+    ]
+    raw["bodies"] = {**raw["bodies"], "table": table}
+    skew = dataclasses.replace(c, machine=raw)
+    return skew.with_values({"geometry.x_force_height": 0.015, "geometry.y_force_height": -0.006})
+
+
+def _cases(paper_cases: dict[str, case.Case], three: case.Case) -> dict[str, case.Case]:
+    return {
+        "basic": paper_cases["basic"],
+        "basic-offset-base-pad": paper_cases["basic"].with_values({"geometry.base_pad_offset": 0.013}),
+        "afl": paper_cases["afl"],
+        "oft": paper_cases["oft"],
+        "three_axis": three,
+        "three_axis-symmetric": three.with_values({"geometry.x_force_height": 0.0, "geometry.y_force_height": 0.0}),
+        "three_axis-skewed": _skewed(three),
     }
-    return Built(sc, mbs, sensors, film_sensors, coordinates)
 
 
-# --- (a) mechanical natural frequencies and matrices ------------------------------------------------------------
+CASES = ("basic", "basic-offset-base-pad", "afl", "oft", "three_axis", "three_axis-symmetric", "three_axis-skewed")
 
 
-@pytest.mark.parametrize(
-    "name, overrides",
-    [("basic", {}), ("basic", {"geometry.base_pad_offset": 0.013}), ("afl", {}), ("oft", {})],
-    ids=["basic", "basic-offset-base-pad", "afl", "oft"],
-)
-def test_mechanical_eigenfrequencies_match_exudyn(paper_cases, name, overrides):
-    c = paper_cases[name].with_values(overrides)
+# --- (a) mechanical natural frequencies and matrices -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_mechanical_eigenfrequencies_match_exudyn(paper_cases, three_axis, name):
+    c = _cases(paper_cases, three_axis)[name]
     plant = model.assemble(c)
     k, _ = model.matrices(plant)
     ours = np.sqrt(sl.eigh(k, plant.mass, eigvals_only=True)) / (2 * np.pi)
     # Exudyn differentiates its own equations (films through the user functions) at rest
-    built = build(planar_machine(c))
+    built = build(machine_of(c))
     theirs = np.sort(built.mbs.ComputeODE2Eigenvalues(convert2Frequencies=True)[0])
-    assert len(theirs) == len(ours) == 5
+    assert len(theirs) == len(ours) == (5 if plant.machine.space == "planar" else 9)
     np.testing.assert_allclose(theirs, ours, rtol=EIGEN_RTOL)
 
 
-def _order(built: Built, dofs: tuple[str, ...]) -> list[int]:
-    """Exudyn's coordinate index of each xtalk coordinate (table x, z, pitch; armatures)."""
-    table, h, v = built.coordinates["table"], built.coordinates["h_armature"], built.coordinates["v_armature"]
-    where = {"x_t": table[0], "z_t": table[1], "theta_t": table[2], "x_h": h[0], "z_v": v[0]}
-    return [where[d] for d in dofs]
-
-
-def test_linearised_matrices_match_exudyn(paper_cases):
-    # the coupling terms (force height, pad spans and offset) show in the matrices, not only in the frequencies
-    c = paper_cases["afl"].with_values({"geometry.base_pad_offset": 0.013})
+@pytest.mark.parametrize("name", ["afl-offset-base-pad", "three_axis", "three_axis-skewed"])
+def test_linearised_matrices_match_exudyn(paper_cases, three_axis, name):
+    # the coupling terms (force heights, pad spans and offsets, mass centre, products of inertia)
+    # show in the matrices entry by entry, not only in the frequencies
+    if name == "afl-offset-base-pad":
+        c = paper_cases["afl"].with_values({"geometry.base_pad_offset": 0.013})
+    else:
+        c = _cases(paper_cases, three_axis)[name]
     plant = model.assemble(c)
     k, cd = model.matrices(plant)
-    built = build(planar_machine(c))
-    mass, stiff, damp = built.mbs.ComputeLinearizedSystem()
-    idx = _order(built, plant.dofs)
-    for ours, theirs in ((plant.mass, mass), (k, stiff), (cd, damp)):
-        theirs = theirs[np.ix_(idx, idx)]
-        np.testing.assert_allclose(theirs, ours, rtol=EIGEN_RTOL, atol=EIGEN_RTOL * np.abs(ours).max())
+    built = build(machine_of(c))
+    assert plant.dofs == built.machine.coordinates
+    mass, stiff, damp = built.linearised()
+    for what, ours, theirs in (("M", plant.mass, mass), ("K", k, stiff), ("D", cd, damp)):
+        np.testing.assert_allclose(
+            theirs, ours, rtol=EIGEN_RTOL, atol=EIGEN_RTOL * np.abs(ours).max(), err_msg=f"{name}: {what}"
+        )
+
+
+# --- rows written down by hand: where a force enters the coordinates, what a sensor reads -----------
+
+
+def hand_row(m: topology.Machine, body: str, at: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Generalised force of a unit force along ``direction`` at ``at`` on ``body`` (machine coordinates).
+
+    By virtual work it is also the displacement of that point along that direction per unit of each
+    coordinate: u + theta x r with r from the mass centre, so n . (u + theta x r) = n . u + theta . (r x n);
+    in the plane theta turns x towards z, so the rotation part is -n_x r_z + n_z r_x.
+    """
+    row = np.zeros(len(m.coordinates))
+    b = m.body(body)
+    start = m.coordinates.index(b.coordinates[0])
+    n = np.asarray(direction, dtype=float)
+    if not b.free:
+        row[start] = n @ b.axis
+        return row
+    r = np.asarray(at, dtype=float) - b.centre
+    if m.space == "planar":
+        row[start : start + 3] = [n[0], n[2], -n[0] * r[2] + n[2] * r[0]]
+    else:
+        row[start : start + 6] = [*n, *np.cross(r, n)]
+    return row
 
 
 # --- (c) the coil circuits: voltage drive on Exudyn's mechanics, by hand -------------------------------
 
 #: Voltage-mode FRFs (coil currents and sensor accelerations per drive volt), xtalk vs the hand
-#: formula on Exudyn's linearised mechanics; rounding level of a 12-state solve [1].
+#: formula on Exudyn's linearised mechanics; rounding level of the solves, and Exudyn's
+#: differentiated K (measured 9e-10 on basic) [1].
 COIL_RTOL = 1e-6
 
 
-def test_voltage_drive_frf_matches_hand_derived_coil_circuits_on_exudyn_mechanics(paper_cases):
+@pytest.mark.parametrize("name", ["basic", "three_axis-skewed"])
+def test_voltage_drive_frf_matches_hand_derived_coil_circuits_on_exudyn_mechanics(paper_cases, three_axis, name):
     # A shaker coil driven by u = A_m e: L di/dt + R i + Gamma v_coil = u, force Gamma i on its armature.
-    # With the mechanics as a mobility Y(j omega) between the coil coordinates (velocity per force,
-    # here from Exudyn's M, K, D), the currents are I = (Z_e + G Y G)^-1 A_m E, Z_e = diag(R + j omega L),
+    # With the mechanics as a mobility Y(j omega) between the coil lines (velocity per force, here
+    # from Exudyn's M, K, D), the currents are I = (Z_e + G Y G)^-1 A_m E, Z_e = diag(R + j omega L),
     # G = diag(Gamma), and the coordinates X = (K - omega^2 M + j omega D)^-1 P G I.
-    c = paper_cases["basic"]
-    m = planar_machine(c)
-    built = build(m)
-    mass, stiff, damp = built.mbs.ComputeLinearizedSystem()
-    coil = [built.coordinates[m.drivers[e]][0] for e in model.INPUTS]
-    pick = np.zeros((mass.shape[0], 2))
-    pick[coil, [0, 1]] = 1.0
-    gam = np.diag([c["coil_h.force_factor"], c["coil_v.force_factor"]])
-    res = np.array([c["coil_h.resistance"], c["coil_v.resistance"]])
-    ind = np.array([c["coil_h.inductance"], c["coil_v.inductance"]])
-    table = built.coordinates["table"]
-    rows = np.zeros((len(m.sensors), mass.shape[0]))
-    for j, s in enumerate(m.sensors):
-        (nx, nz), (px, pz) = s.direction, s.point
-        rows[j, table] = [nx, nz, -pz * nx + px * nz]
+    c = _cases(paper_cases, three_axis)[name]
+    m = machine_of(c)
+    assert c["amplifier.mode"] == "voltage"
+    mass, stiff, damp = build(m).linearised()
+    pick = np.array([hand_row(m, d.body, d.at, d.direction) for d in m.drivers]).T
+    gam = np.diag([d.force_factor for d in m.drivers])
+    res = np.array([d.resistance for d in m.drivers])
+    ind = np.array([d.inductance for d in m.drivers])
+    gain = np.diag([d.gain for d in m.drivers])
+    rows = np.array([hand_row(m, s.body, s.at, s.direction) for s in m.sensors])
+    nd, ns = len(m.drivers), len(m.sensors)
     freqs = np.geomspace(1.0, 2000.0, 60)
-    hand = np.empty((freqs.size, 2 + len(m.sensors), 2), dtype=complex)
+    hand = np.empty((freqs.size, nd + ns, nd), dtype=complex)
     for k, f in enumerate(freqs):
         w = 2 * np.pi * f
         compliance = np.linalg.inv(stiff - w**2 * mass + 1j * w * damp)
         mobility = 1j * w * pick.T @ compliance @ pick
-        current = np.linalg.solve(np.diag(res + 1j * w * ind) + gam @ mobility @ gam, c["amplifier.gain"] * np.eye(2))
-        hand[k, :2] = current
-        hand[k, 2:] = -(w**2) * rows @ compliance @ pick @ gam @ current
+        current = np.linalg.solve(np.diag(res + 1j * w * ind) + gam @ mobility @ gam, gain)
+        hand[k, :nd] = current
+        hand[k, nd:] = -(w**2) * rows @ compliance @ pick @ gam @ current
     lin = model.linearize(model.assemble(c))
-    outs = [lin.output(n) for n in ("i_h", "i_v", *(s.name for s in m.sensors))]
+    outs = [lin.output(n) for n in (*(f"i_{d.suffix}" for d in m.drivers), *(s.output for s in m.sensors))]
     ours = frequency.frf(lin, 2 * np.pi * freqs, method="solve")[:, outs, :]
+    assert lin.inputs == m.inputs
     for j in range(len(outs)):  # each output relative to its own largest value over the grid
         scale = np.abs(hand[:, j]).max()
         np.testing.assert_allclose(ours[:, j], hand[:, j], rtol=COIL_RTOL, atol=COIL_RTOL * scale)
@@ -343,110 +440,224 @@ def test_voltage_drive_frf_matches_hand_derived_coil_circuits_on_exudyn_mechanic
 
 # --- (b) nonlinear steady state at a high drive level ----------------------------------------------
 
-#: Explicit RK4 step: 50 per drive period; the fastest mode (414 Hz) has omega*h = 0.52, well inside
-#: RK4's stability limit, and halving the step changes the amplitudes by < 1e-4 (measured) [s].
-STEP = 2e-4
-#: Simulated drive periods. From rest the slowest pole (suspension mode, 7.1 Hz, time constant
-#: 0.40 s) would need seconds; Exudyn starts instead from its *own* linear steady state (from its
-#: linearised M, K, D), so only the nonlinear correction is a transient. That correction hardly
-#: excites the slow modes, which show (7/100)^2 weaker in acceleration and are rejected further by
-#: the whole-period projection: after 60 periods = 0.6 s the fundamentals move by 3e-4 over 10
-#: periods and sit 1.4e-4 from xtalk (measured; 30 periods: 2e-3). SETTLE_RTOL asserts it [1].
-PERIODS = 60
-#: The last period's fundamental must agree with the one SETTLE_BACK periods earlier to this:
-#: the run has reached its steady state to well within STEADY_RTOL [1].
+#: The last period's fundamentals must agree with those SETTLE_BACK periods earlier to this: the
+#: run has reached its steady state to well within STEADY_RTOL [1].
 SETTLE_RTOL = 2e-3
 SETTLE_BACK = 10
+
+
+@dataclass(frozen=True)
+class Drive:
+    """A high-drive point: one input, a frequency, a level, and Exudyn's explicit RK4 run for it.
+
+    From rest the slowest poles (suspensions and mounts, 6.8-7.1 Hz, time constants ~0.4 s) would
+    need seconds; Exudyn starts instead from its *own* linear steady state (from its linearised
+    M, K, D), so only the nonlinear correction is a transient. That correction hardly excites the
+    slow modes, which show (7 Hz / f)^2 weaker in acceleration and are rejected further by the
+    whole-period projection; SETTLE_RTOL asserts the run has settled.
+    """
+
+    input: str
+    freq_hz: float  # [Hz]
+    level: float  # multiple of the case's e_d [1]
+    step: float  # RK4 step, a whole fraction of the period [s]
+    periods: int  # simulated drive periods [1]
+
+
+#: basic: just above the pitch mode (90 Hz), where the horizontal drive leaks into the vertical edge
+#: sensor most; the side films swing by about 32 % of h0. 50 steps per period: the fastest mode
+#: (414 Hz) has omega*h = 0.52, well inside RK4's stability limit, and halving the step changes the
+#: amplitudes by < 1e-4 (measured); after 60 periods the fundamentals move by 3e-4 over 10 periods.
+BASIC_DRIVE = Drive("e_h", 100.0, 30.0, 2e-4, 60)
+#: three_axis: X drive at 250 Hz, below the pitch mode (345 Hz) that its 8 mm force height excites;
+#: the X films swing by about 27 % of h0, and the pitch channel a_z_edge is 3.8 % off its linear
+#: value. 40 steps per period (fastest mode 614 Hz: omega*h = 0.39).
+THREE_AXIS_DRIVE = Drive("e_x", 250.0, 38.0, 1e-4, 60)
+
+
+@dataclass(frozen=True)
+class Fundamentals:
+    """Steady-state amplitudes at the drive frequency, ``y = Re(Y exp(j omega t))``, t = 0 at a rising drive zero."""
+
+    sensors: dict[str, complex]  # sensor output -> [m/s^2]
+    films: dict[str, complex]  # film pair -> closing displacement [m]
+    excursion: float  # largest film closing over the period / h0 [1]
+
+
+def _fundamental(t: np.ndarray, y: np.ndarray, omega: float) -> complex:
+    """Complex amplitude at omega of samples over one whole period, ``y = Re(Y exp(j omega t))`` [signal unit]."""
+    return complex(2.0 / len(t) * np.sum(y * np.exp(-1j * omega * t)))
+
+
+def _coil_force(c: case.Case, d: topology.Driver, drive: Drive) -> complex:
+    """Steady-state coil force phasor of a current-mode driver under e = level e_d sin(omega t) [N].
+
+    xtalk's current loop: i' = w_c (G_i e - i), so I = G_i w_c / (w_c + j omega) (-j level e_d) [A].
+    """
+    w, w_c = 2 * np.pi * drive.freq_hz, 2 * np.pi * c["amplifier.current_bandwidth"]
+    return d.force_factor * d.transconductance * w_c / (w_c + 1j * w) * (-1j * drive.level * c["drive.level"])
+
+
+def exudyn_steady(c: case.Case, drive: Drive) -> tuple[Fundamentals, Fundamentals]:
+    """Exudyn's RK4 steady state under the prescribed coil force: the last period and SETTLE_BACK earlier."""
+    m = machine_of(c)
+    w = 2 * np.pi * drive.freq_hz
+    driver = next(d for d in m.drivers if d.input == drive.input)
+    force = _coil_force(c, driver, drive)
+    built = build(m, {drive.input: lambda t: (force * np.exp(1j * w * t)).real})
+    mbs = built.mbs
+    # Exudyn's own linear steady state, mapped from the machine's coordinates to its own
+    mass, stiff, damp = mbs.ComputeLinearizedSystem()
+    f = np.linalg.solve(built.coordinates.T, hand_row(m, driver.body, driver.at, driver.direction) * force)
+    x_lin = np.linalg.solve(stiff - w**2 * mass + 1j * w * damp, f)
+    mbs.systemData.SetODE2Coordinates(list(x_lin.real), configuration=exu.ConfigurationType.Initial)
+    mbs.systemData.SetODE2Coordinates_t(list((1j * w * x_lin).real), configuration=exu.ConfigurationType.Initial)
+    per = round(1 / (drive.freq_hz * drive.step))
+    assert abs(per * drive.step * drive.freq_hz - 1) < 1e-12  # whole steps per period
+    ss = exu.SimulationSettings()
+    ss.timeIntegration.endTime = drive.periods * per * drive.step
+    ss.timeIntegration.numberOfSteps = drive.periods * per
+    ss.timeIntegration.verboseMode = 0
+    ss.solution.file.write = False
+    ss.solution.sensors.writePeriod = drive.step
+    mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.RK44)
+
+    def period(back: int) -> Fundamentals:
+        # a SensorBody acceleration stored at t = 0 is 0, not the initial acceleration: never use it
+        span = slice(-(back + 1) * per - 1, -back * per - 1)
+        sensors = {}
+        for s in m.sensors:
+            data = mbs.GetSensorStoredData(built.sensors[s.output])
+            sensors[s.output] = _fundamental(data[span, 0], data[span, 1:4] @ exudyn_frame(m, s.direction), w)
+        films, excursion = {}, 0.0
+        for film in m.films:
+            data = mbs.GetSensorStoredData(built.film_sensors[film.name])[span]
+            d = data[:, 1:4] @ exudyn_frame(m, film.normal) - built.film_rest[film.name]
+            films[film.name] = _fundamental(data[:, 0], d, w)
+            excursion = max(excursion, float(np.abs(d).max()) / m.pads[film.pad].h0)
+        return Fundamentals(sensors, films, excursion)
+
+    return period(0), period(SETTLE_BACK)
+
+
+def xtalk_fundamentals(plant: model.Plant, sol: timedomain.Periodic) -> Fundamentals:
+    """Sensor and film fundamentals of one of xtalk's periodic steady states (deviations from rest)."""
+    n = plant.n_dof
+    q, acc = sol.x[:, :n], sol.xdot[:, n : 2 * n]
+    sensors = {name: complex(timedomain.harmonics(acc @ row)[0]) for name, row in plant.sensors.items()}
+    d = q @ plant.film_rows.T
+    films = {f.name: complex(timedomain.harmonics(d[:, k])[0]) for k, f in enumerate(plant.films)}
+    return Fundamentals(sensors, films, float(np.abs(d).max() / plant.h0))
+
+
+def xtalk_periodic(plant: model.Plant, drive: Drive) -> tuple[timedomain.Periodic, dict[str, complex]]:
+    """xtalk's nonlinear model :func:`xtalk.model.rhs` solved for its periodic steady state, and the linear sensors.
+
+    :func:`xtalk.timedomain.periodic` (Fourier collocation, 64 samples per period) on ``model.rhs``
+    itself, with the linear model as preconditioner; amplitudes of the linear solution as scales.
+    """
+    lin = model.linearize(plant)
+    n, w = plant.n_dof, 2 * np.pi * drive.freq_hz
+    e_amp = np.zeros(len(lin.inputs))
+    e_amp[lin.input(drive.input)] = drive.level * plant.case["drive.level"]
+    x_lin = np.linalg.solve(1j * w * np.eye(lin.A.shape[0]) - lin.A, lin.B @ e_amp * -1j)
+    scale = np.abs(x_lin)
+    for part in (slice(0, n), slice(n, 2 * n), slice(2 * n, None)):  # floors per kind, as timedomain.check
+        scale[part] = np.maximum(scale[part], 1e-3 * scale[part].max())
+
+    def fun(x: np.ndarray, e: np.ndarray) -> np.ndarray:
+        return np.array([model.rhs(plant, x[:, k], e[:, k]) for k in range(x.shape[1])]).T
+
+    sol = timedomain.periodic(fun, lin.A, w, e_amp, scale + 1e-300, samples=64)
+    linear = {name: complex(-(w**2) * row @ x_lin[:n]) for name, row in plant.sensors.items()}
+    return sol, linear
 
 
 @dataclass(frozen=True)
 class SteadyRun:
     """Exudyn's and xtalk's steady states at one drive point."""
 
-    exudyn: dict[str, complex]  # fundamental of the last period [m/s^2]
-    exudyn_earlier: dict[str, complex]  # ... SETTLE_BACK periods earlier [m/s^2]
-    exudyn_linear: dict[str, complex]  # Exudyn's linearised system at the same force [m/s^2]
-    excursion: float  # largest film closing displacement over the last period / h0, in Exudyn [1]
+    exudyn: Fundamentals  # the last period
+    exudyn_earlier: Fundamentals  # SETTLE_BACK periods earlier
+    xtalk: Fundamentals
+    linear: dict[str, complex]  # xtalk's linear model at the same drive [m/s^2]
+    point: timedomain.Point | None  # timedomain.check's point, where it was used
     h0: float  # [m]
-    xtalk: timedomain.Point
 
 
-def _fundamental(t: np.ndarray, y: np.ndarray, omega: float) -> complex:
-    """Complex amplitude at omega over whole periods, ``y = Re(Y exp(j omega t))`` [signal unit]."""
-    return complex(2.0 / len(t) * np.sum(y * np.exp(-1j * omega * t)))
-
-
-def _steady_run(c: case.Case, freq_hz: float, level: float) -> SteadyRun:
-    omega = 2 * np.pi * freq_hz
-    # current-mode amplifier (xtalk's current loop): i' = w_c (G_i e - i) with e = level e_d sin(omega t);
-    # steady state i = Re(I exp(j omega t)), I = G_i w_c / (w_c + j omega) * (-j level e_d) [A]
-    w_c = 2 * np.pi * c["amplifier.current_bandwidth"]
-    current = c["amplifier.transconductance"] * w_c / (w_c + 1j * omega) * (-1j * level * c["drive.level"])
-    force = c["coil_h.force_factor"] * current  # [N]
-    m = planar_machine(c)
-    built = build(m, {"e_h": lambda t: (force * np.exp(1j * omega * t)).real})
-    mbs = built.mbs
-    mass, stiff, damp = mbs.ComputeLinearizedSystem()
-    f = np.zeros(mass.shape[0], dtype=complex)
-    f[built.coordinates["h_armature"][0]] = force
-    x_lin = np.linalg.solve(stiff - omega**2 * mass + 1j * omega * damp, f)
-    mbs.systemData.SetODE2Coordinates(list(x_lin.real), configuration=exu.ConfigurationType.Initial)
-    mbs.systemData.SetODE2Coordinates_t(list((1j * omega * x_lin).real), configuration=exu.ConfigurationType.Initial)
-    ss = exu.SimulationSettings()
-    ss.timeIntegration.endTime = PERIODS / freq_hz
-    ss.timeIntegration.numberOfSteps = round(PERIODS / freq_hz / STEP)
-    ss.timeIntegration.verboseMode = 0
-    ss.solution.file.write = False
-    ss.solution.sensors.writePeriod = STEP
-    mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.RK44)
-    per = round(1 / (freq_hz * STEP))
-    last, earlier = slice(-per - 1, -1), slice(-(SETTLE_BACK + 1) * per - 1, -SETTLE_BACK * per - 1)
-    table = built.coordinates["table"]
-    ours, before, linear = {}, {}, {}
-    for s in m.sensors:
-        data = mbs.GetSensorStoredData(built.sensors[s.name])
-        t, y = data[:, 0], data[:, 1:4] @ _xyz(s.direction)
-        ours[s.name], before[s.name] = (
-            _fundamental(t[last], y[last], omega),
-            _fundamental(t[earlier], y[earlier], omega),
-        )
-        # small-motion acceleration of the sensor point from the linear solution (x, z, pitch of the table)
-        nx, nz = s.direction
-        px, pz = s.point
-        row = np.array([nx, nz, -pz * nx + px * nz])
-        linear[s.name] = complex(-(omega**2) * row @ x_lin[table])
-    excursion = 0.0
-    for film in m.films:
-        disp = mbs.GetSensorStoredData(built.film_sensors[film.name])[last, 1:4]
-        d = disp @ _xyz(film.normal) - np.dot(_xyz(film.normal), _xyz(film.point))
-        excursion = max(excursion, float(np.abs(d).max()) / m.h0)
-    point = timedomain.check(c, [freq_hz], levels=[level], spot=False).points[0]
-    return SteadyRun(ours, before, linear, excursion, m.h0, point)
+def _current_mode(c: case.Case) -> case.Case:
+    c = c.with_values({"amplifier.mode": "current"})
+    # the premise of prescribing the force: in current mode the coil current has no path from the mechanics
+    assert not np.any(model.assemble(c).electrical.V)
+    return c
 
 
 @pytest.fixture(scope="module")
-def high_drive(paper_cases) -> SteadyRun:
-    c = paper_cases["basic"].with_values({"amplifier.mode": "current"})
-    # the premise of prescribing the force: in current mode the coil current has no path from the mechanics
-    assert not np.any(model.assemble(c).electrical.V)
-    return _steady_run(c, DRIVE_HZ, DRIVE_LEVEL)
+def basic_high_drive(paper_cases) -> SteadyRun:
+    c = _current_mode(paper_cases["basic"])
+    drive = BASIC_DRIVE
+    point = timedomain.check(c, [drive.freq_hz], levels=[drive.level], spot=False, drive_input=drive.input).points[0]
+    ours = xtalk_fundamentals(model.assemble(c), point.steady)
+    assert ours.sensors == pytest.approx(point.nonlinear, rel=1e-12)  # the same steady state, read the same way
+    return SteadyRun(*exudyn_steady(c, drive), ours, point.linear, point, model.assemble(c).h0)
+
+
+@pytest.fixture(scope="module")
+def three_axis_high_drive(three_axis) -> SteadyRun:
+    c = _current_mode(three_axis)
+    plant = model.assemble(c)
+    sol, linear = xtalk_periodic(plant, THREE_AXIS_DRIVE)
+    return SteadyRun(*exudyn_steady(c, THREE_AXIS_DRIVE), xtalk_fundamentals(plant, sol), linear, None, plant.h0)
+
+
+#: Channels whose xtalk amplitude is below this fraction of the largest are zero by the table's
+#: symmetry (rounding, ~1e-15 of it); Exudyn must show them as small, below SYMMETRIC_ZERO too [1].
+SYMMETRIC_ZERO = 1e-6
+
+
+@pytest.fixture(scope="module")
+def three_axis_skewed_high_drive(three_axis) -> SteadyRun:
+    # every channel alive: the off-centre mass centre, products of inertia and unequal force heights
+    # couple the X drive into every sensor and film, each 4-8 % off its linear value
+    c = _current_mode(_skewed(three_axis))
+    plant = model.assemble(c)
+    sol, linear = xtalk_periodic(plant, THREE_AXIS_DRIVE)
+    return SteadyRun(*exudyn_steady(c, THREE_AXIS_DRIVE), xtalk_fundamentals(plant, sol), linear, None, plant.h0)
+
+
+@pytest.fixture(params=["basic", "three_axis", "three_axis_skewed"])
+def high_drive(request) -> SteadyRun:
+    return request.getfixturevalue(f"{request.param}_high_drive")
 
 
 def test_high_drive_point_is_nonlinear_and_settled(high_drive):
     run = high_drive
-    assert 0.2 <= run.excursion <= 0.4
-    assert run.xtalk.converged and not run.xtalk.contact
-    assert 1 - run.xtalk.min_gap_m / run.h0 == pytest.approx(run.excursion, rel=1e-2)  # same swing in both
-    for name, y in run.exudyn.items():
-        assert abs(y - run.exudyn_earlier[name]) / abs(y) < SETTLE_RTOL, name
-    # the cross-talk channel is off its linear value by several times the tolerance, in Exudyn too
-    y = run.exudyn["a_v_edge"]
-    assert abs(abs(y) - abs(run.exudyn_linear["a_v_edge"])) / abs(y) > 3 * STEADY_RTOL
+    assert 0.2 <= run.exudyn.excursion <= 0.4
+    assert run.exudyn.excursion == pytest.approx(run.xtalk.excursion, rel=1e-2)  # same swing in both
+    if run.point is not None:
+        assert run.point.converged and not run.point.contact
+        assert 1 - run.point.min_gap_m / run.h0 == pytest.approx(run.xtalk.excursion, rel=1e-9)
+    top = max(abs(y) for y in run.exudyn.sensors.values())
+    for name, y in run.exudyn.sensors.items():  # channels zero by symmetry: rounding, not settling
+        assert abs(y - run.exudyn_earlier.sensors[name]) <= SETTLE_RTOL * max(abs(y), SYMMETRIC_ZERO * top), name
+    # some channel is off its linear value by several times the tolerance, in Exudyn too
+    off = max(
+        abs(abs(y) - abs(run.linear[k])) / abs(y)
+        for k, y in run.exudyn.sensors.items()
+        if abs(y) > SYMMETRIC_ZERO * top
+    )
+    assert off > 3 * STEADY_RTOL
 
 
 def test_high_drive_steady_state_matches_exudyn(high_drive):
     run = high_drive
-    for name, y in run.exudyn.items():
-        ref = run.xtalk.nonlinear[name]
-        # amplitude and phase: the complex fundamental, both with t = 0 at a rising zero of the drive
-        assert abs(y - ref) / abs(ref) < STEADY_RTOL, (name, y, ref)
+    for part in ("sensors", "films"):
+        ours, theirs = getattr(run.xtalk, part), getattr(run.exudyn, part)
+        top = max(abs(v) for v in ours.values())
+        for name, ref in ours.items():
+            y = theirs[name]
+            # amplitude and phase: the complex fundamental, both with t = 0 at a rising zero of the drive
+            if abs(ref) < SYMMETRIC_ZERO * top:
+                assert abs(y) < SYMMETRIC_ZERO * top, (part, name, y, ref)
+            else:
+                assert abs(y - ref) / abs(ref) < STEADY_RTOL, (part, name, y, ref)
