@@ -130,6 +130,9 @@ def as_linear(source: Case | Plant | Linear | control.StateSpace, what: str = "m
             tuple(source.input_labels),
             outputs,
             tuple(units.get(o, "?") for o in outputs),
+            tuple(units.get(n, "") for n in source.state_labels)
+            if all(n in units for n in source.state_labels)
+            else (),
         )
     raise _type_error(
         what, source, "a Case, a Plant (xtalk.model.assemble), a Linear (xtalk.model.linearize) or a control.StateSpace"
@@ -199,6 +202,9 @@ def signal_units(source: Any) -> dict[str, str]:
     if isinstance(source, Linear):
         names = (*source.states, *source.inputs)
         units = {n: _SIGNAL_UNITS[n] for n in names if n in _SIGNAL_UNITS}
+        units.update(dict.fromkeys(source.inputs, "V"))
+        if source.state_units:
+            units.update(dict(zip(source.states, source.state_units, strict=True)))
         units.update(dict(zip(source.outputs, source.output_units, strict=True)))
         for n in source.states:  # coordinates an effect adds (e.g. a table bending mode) are generalised
             units.setdefault(n, "1/s" if n.startswith("v_") else "1")

@@ -443,6 +443,9 @@ def _channel_model(lin: Linear, channels: Sequence[tuple[str, str]], all_inputs:
         tuple(ins),
         tuple(outs),
         tuple(lin.output_units[k] for k in ko),
+        lin.state_units,
+        tuple(o for o in outs if o in lin.sensors),
+        tuple(a for a in lin.axes if a[0] in ins),
     )
 
 

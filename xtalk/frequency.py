@@ -25,13 +25,16 @@ __all__ = [
     "ZERO_CHANNEL_REL",
     "CrossTalk",
     "Peak",
+    "axis_sensor",
     "case_peaks",
     "crosstalk",
+    "crosstalk_all",
     "deflection",
     "frd",
     "frf",
     "grid",
     "peaks",
+    "sensors",
 ]
 
 #: What the analyses accept as a model (see :mod:`xtalk.convert`).
@@ -256,12 +259,52 @@ def _refine(lin: Linear, out: int, inp: int, omega: np.ndarray, mag: np.ndarray)
     return float(best[1]), float(best[0])
 
 
+def sensors(lin: Linear) -> tuple[str, ...]:
+    """The sensor outputs of a linear model (the paper's two for a model without that record).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    Returns
+    -------
+    tuple of str
+        Output names.
+    """
+    return lin.sensors or tuple(o for o in PAPER_CHANNELS if o in lin.outputs)
+
+
+def axis_sensor(lin: Linear, input_name: str) -> str | None:
+    """The sensor on a drive's own axis (the test axis of its cross-talk ratio), None if it has none.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model; its ``axes`` pair each input with its sensor (the paper's table:
+        ``e_h`` -> ``a_h_center``, ``e_v`` -> ``a_v_edge``).
+    input_name : str
+        Input name.
+
+    Returns
+    -------
+    str or None
+        Output name.
+    """
+    axes = dict(lin.axes) or {i: o for i, o in _PAPER_AXES if i in lin.inputs and o in lin.outputs}
+    return axes.get(input_name)
+
+
+#: The paper table's drives and the sensors on their axes.
+_PAPER_AXES = (("e_h", "a_h_center"), ("e_v", "a_v_edge"))
+
+
 def peaks(
     model: Model,
     omega: np.ndarray | None = None,
     drive: float | None = None,
-    input_name: str = "e_h",
-    outputs: str | tuple[str, ...] = PAPER_CHANNELS,
+    input_name: str | None = None,
+    outputs: str | tuple[str, ...] | None = None,
     response: np.ndarray | None = None,
 ) -> dict[str, Peak]:
     """Peak frequency and amplitude of each output for a sine drive of amplitude ``drive``.
@@ -275,10 +318,10 @@ def peaks(
         case's analysis band (required for a model without a case).
     drive : float, optional
         Drive amplitude e_d; default the case's ``drive.level`` (required without a case) [V].
-    input_name : str
-        Driven input (``e_h`` or ``e_v``).
-    outputs : str or tuple of str
-        Output channel(s).
+    input_name : str, optional
+        Driven input (``e_h``); default the model's first input.
+    outputs : str or tuple of str, optional
+        Output channel(s); default every sensor (:func:`sensors`).
     response : numpy.ndarray, optional
         FRF already evaluated on ``omega`` (from :func:`frf`).
 
@@ -293,8 +336,9 @@ def peaks(
         raise TypeError(f"peaks: omega and drive are required for a {type(model).__name__} (it has no case).")
     omega = grid(case) if omega is None else np.atleast_1d(np.asarray(omega, dtype=float))
     drive = case["drive.level"] if drive is None else drive
-    outputs = (outputs,) if isinstance(outputs, str) else tuple(outputs)
     lin = as_linear(model, "peaks")
+    input_name = lin.inputs[0] if input_name is None else input_name
+    outputs = sensors(lin) if outputs is None else (outputs,) if isinstance(outputs, str) else tuple(outputs)
     h = frf(lin, omega) if response is None else response
     inp = lin.input(input_name)
     zero = structural_zeros(lin, h)
@@ -369,12 +413,19 @@ class CrossTalk:
 
 
 def crosstalk(
-    model: Model, omega: np.ndarray, limit: float = 0.45, input_name: str = "e_h", response: np.ndarray | None = None
+    model: Model,
+    omega: np.ndarray,
+    limit: float = 0.45,
+    input_name: str | None = None,
+    response: np.ndarray | None = None,
+    cross_output: str | None = None,
 ) -> CrossTalk:
-    """Cross-talk transfer function and cross-axis ratio for one drive axis.
+    """Cross-talk transfer function and cross-axis ratio for one drive axis and one cross sensor.
 
-    For ``e_h`` the test axis is ``a_h_center`` and the cross axis ``a_v_edge``; for ``e_v`` the
-    other way round.
+    The test axis is the sensor on the drive's own axis (:func:`axis_sensor`); the cross axis is
+    ``cross_output``, by default the other sensor of the same unit with the worst ratio. For the
+    paper's table: for ``e_h`` the test axis is ``a_h_center`` and the cross axis ``a_v_edge``;
+    for ``e_v`` the other way round.
 
     Parameters
     ----------
@@ -384,29 +435,92 @@ def crosstalk(
         Angular frequencies [rad/s].
     limit : float
         Allowed cross-axis ratio [1].
-    input_name : str
-        Driven input (``e_h`` or ``e_v``).
+    input_name : str, optional
+        Driven input (``e_h``); default the model's first input.
     response : numpy.ndarray, optional
         FRF already evaluated on ``omega`` (from :func:`frf`).
+    cross_output : str, optional
+        Cross-axis sensor; default the worst of the other sensors of the test axis' unit.
 
     Returns
     -------
     CrossTalk
         Transfer function, ratio and the bands above the limit.
 
+    Raises
+    ------
+    ValueError
+        For an input without a sensor on its axis, or without another sensor to compare.
+
     """
     lin = as_linear(model, "crosstalk")
     h = frf(lin, omega) if response is None else response
-    test, cross = ("a_h_center", "a_v_edge") if input_name == "e_h" else ("a_v_edge", "a_h_center")
+    input_name = lin.inputs[0] if input_name is None else input_name
+    results = crosstalk_all(lin, omega, limit, response=h, inputs=(input_name,))
+    if cross_output is None:
+        if not results:
+            raise ValueError(f"crosstalk: input {input_name} has no sensor on its axis and another to compare")
+        return max(results, key=lambda c: -1.0 if c.zero_by_symmetry else float(c.ratio.max()))
+    match = [c for c in results if c.cross_output == cross_output]
+    if not match:
+        raise ValueError(f"crosstalk: {cross_output} is not a cross-axis sensor of {input_name}")
+    return match[0]
+
+
+def crosstalk_all(
+    model: Model,
+    omega: np.ndarray,
+    limit: float = 0.45,
+    response: np.ndarray | None = None,
+    inputs: tuple[str, ...] | None = None,
+) -> list[CrossTalk]:
+    """Cross-talk of every drive to every other sensor of its test axis' unit.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    limit : float
+        Allowed cross-axis ratio [1].
+    response : numpy.ndarray, optional
+        FRF already evaluated on ``omega`` (from :func:`frf`).
+    inputs : tuple of str, optional
+        Drives to evaluate; default every input with a sensor on its axis.
+
+    Returns
+    -------
+    list of CrossTalk
+        One per (input, cross sensor), inputs in model order, sensors in model order.
+
+    """
+    lin = as_linear(model, "crosstalk_all")
+    h = frf(lin, omega) if response is None else response
+    zero = structural_zeros(lin, h)
+    out = []
+    for input_name in lin.inputs if inputs is None else inputs:
+        test = axis_sensor(lin, input_name)
+        if test is None:
+            continue
+        unit = lin.output_units[lin.output(test)]
+        for cross in sensors(lin):
+            if cross != test and lin.output_units[lin.output(cross)] == unit:
+                out.append(_crosstalk(lin, h, omega, limit, input_name, test, cross, zero))
+    return out
+
+
+def _crosstalk(
+    lin: Linear, h: np.ndarray, omega: np.ndarray, limit: float, input_name: str, test: str, cross: str, zero
+) -> CrossTalk:
     inp = lin.input(input_name)
     t = h[:, lin.output(cross), inp]
     ratio = np.abs(t) / np.maximum(np.abs(h[:, lin.output(test), inp]), np.finfo(float).tiny)
-    zero = bool(structural_zeros(lin, h)[lin.output(cross), inp])
-    return CrossTalk(input_name, test, cross, np.asarray(omega), t, ratio, limit, zero)
+    return CrossTalk(input_name, test, cross, np.asarray(omega), t, ratio, limit, bool(zero[lin.output(cross), inp]))
 
 
 def case_peaks(case: Case) -> dict[str, Peak]:
-    """The paper's Table 2-3 quantities for a case: peaks of both sensors under e_h.
+    """The peaks of every sensor under the first drive: the paper's Table 2-3 quantities for its cases.
 
     Parameters
     ----------
@@ -416,14 +530,14 @@ def case_peaks(case: Case) -> dict[str, Peak]:
     Returns
     -------
     dict
-        ``a_h_center`` and ``a_v_edge`` -> :class:`Peak`.
+        Sensor name (``a_h_center`` and ``a_v_edge``) -> :class:`Peak`.
 
     """
     lin = linearize(assemble(case))
     return peaks(lin, grid(case), case["drive.level"])
 
 
-def deflection(model: Model, omega: float, input_name: str = "e_h") -> np.ndarray:
+def deflection(model: Model, omega: float, input_name: str | None = None) -> np.ndarray:
     """Complex state amplitudes per volt of drive at one angular frequency [state unit / V].
 
     The first entries are the mechanical coordinates, so this is the operating deflection shape
@@ -435,8 +549,8 @@ def deflection(model: Model, omega: float, input_name: str = "e_h") -> np.ndarra
         The model (see :mod:`xtalk.convert`).
     omega : float
         Angular frequency [rad/s].
-    input_name : str
-        Driven input (``e_h`` or ``e_v``).
+    input_name : str, optional
+        Driven input (``e_h``); default the model's first input.
 
     Returns
     -------
@@ -445,5 +559,6 @@ def deflection(model: Model, omega: float, input_name: str = "e_h") -> np.ndarra
 
     """
     lin = as_linear(model, "deflection")
+    input_name = lin.inputs[0] if input_name is None else input_name
     n = lin.A.shape[0]
     return np.linalg.solve(1j * omega * np.eye(n) - lin.A, lin.B[:, lin.input(input_name)].astype(complex))

@@ -634,6 +634,12 @@ class Linear:
         Signal names.
     output_units : tuple of str
         Unit of each output.
+    state_units : tuple of str
+        Unit of each state (empty when not known, e.g. for a model read from elsewhere).
+    sensors : tuple of str
+        The outputs that are sensors on the machine (the rest are currents, forces, film closings).
+    axes : tuple of (str, str)
+        Each input with the sensor on its own axis (the test axis of its cross-talk ratio).
     """
 
     A: np.ndarray
@@ -644,6 +650,9 @@ class Linear:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     output_units: tuple[str, ...]
+    state_units: tuple[str, ...] = ()
+    sensors: tuple[str, ...] = ()
+    axes: tuple[tuple[str, str], ...] = ()
 
     def output(self, name: str) -> int:
         """Index of a named output.
@@ -720,7 +729,22 @@ def linearize(plant: Plant) -> Linear:
         dee.append(np.zeros(ni))
         names.append(f"d_{film.name}")
         units.append("m")
-    return Linear(a, b, np.array(rows), np.array(dee), plant.states, plant.inputs, tuple(names), tuple(units))
+    electrical = tuple("V" if e.startswith("u_") else "A" for e in el.states)
+    state_units = (*plant.dof_units, *(f"{u}/s" for u in plant.dof_units), *electrical)
+    axes = tuple((d.input, d.sensor) for d in plant.machine.drivers if d.sensor) if plant.machine else ()
+    return Linear(
+        a,
+        b,
+        np.array(rows),
+        np.array(dee),
+        plant.states,
+        plant.inputs,
+        tuple(names),
+        tuple(units),
+        state_units,
+        tuple(plant.sensors),
+        axes,
+    )
 
 
 def jacobian_fd(plant: Plant, step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:

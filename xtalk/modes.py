@@ -11,9 +11,13 @@ from .case import Case
 from .convert import as_linear
 from .model import Plant, assemble, linearize
 
-__all__ = ["CATEGORY", "Mode", "damping_ratio", "modes", "table"]
+__all__ = ["CATEGORY", "Mode", "category", "damping_ratio", "modes", "table"]
 
-#: What each state's energy counts as when naming a mode's dominant motion.
+#: Motion names of a free body's coordinates, in coordinate order.
+_FREE = {"planar": ("horizontal", "vertical", "pitch"), "spatial": ("x", "y", "z", "roll", "pitch", "yaw")}
+
+#: What each state's energy counts as when naming a mode's dominant motion: the paper table's
+#: coordinates; any other machine's follow :func:`category`.
 CATEGORY = {
     "x_t": "horizontal",
     "z_t": "vertical",
@@ -122,22 +126,58 @@ def damping_ratio(eigenvalue: complex) -> float:
     return float(-eigenvalue.real / omega) if omega else 1.0
 
 
+def category(plant: Plant) -> dict[str, str]:
+    """What each coordinate's energy counts as: a free body's motion, a guided body's name.
+
+    The machine's table (``machine.targets.table``, else its first free body) has plain motion
+    names (``horizontal``, ``vertical``, ``pitch`` in the plane; ``x`` ... ``yaw`` in space);
+    another free body's are prefixed with its name; a guided body's coordinate is the body's
+    name (``h_armature``); a coordinate an effect adds keeps its own name.
+
+    Parameters
+    ----------
+    plant : Plant
+        The assembled plant.
+
+    Returns
+    -------
+    dict
+        Coordinate (and electrical state) -> category.
+    """
+    out = {e: "electrical" for e in plant.electrical.states}
+    m = plant.machine
+    if m is None:
+        return {**out, **CATEGORY}
+    free = [b for b in m.bodies if b.free]
+    table = m.targets.get("table") or (free[0].name if free else "")
+    for b in m.bodies:
+        if not b.free:
+            out[b.coordinates[0]] = b.name
+            continue
+        for c, motion in zip(b.coordinates, _FREE[m.space], strict=True):
+            out[c] = motion if b.name == table else f"{b.name} {motion}"
+    return out
+
+
 def _plant_modes(plant: Plant) -> list[Mode]:
     lin = linearize(plant)
     values, vectors = np.linalg.eig(lin.A)
     n = plant.n_dof
-    m_diag = np.diag(plant.mass)
+    cats = category(plant)
     out = []
     for lam, vec in zip(values, vectors.T, strict=True):
         if lam.imag < 0:
             continue
         q = vec[:n]
         el = plant.electrical
-        kinetic = 0.5 * m_diag * np.abs(lam * q) ** 2
+        # each coordinate's share of the kinetic energy, 0.5 Re(conj(v_i) (M v)_i): the diagonal
+        # terms for a diagonal mass matrix, and still summing to the total with products of inertia
+        v = lam * q
+        kinetic = 0.5 * np.real(np.conj(v) * (plant.mass @ v))
         magnetic = 0.5 * el.inductance * np.abs(vec[2 * n :]) ** 2
         energy: dict[str, float] = {}
         for name, e in zip((*plant.dofs, *el.states), np.concatenate([kinetic, magnetic]), strict=True):
-            cat = CATEGORY.get(name, "electrical" if name in el.states else name)
+            cat = cats.get(name, name)
             energy[cat] = energy.get(cat, 0.0) + float(e)
         total = sum(energy.values()) or 1.0
         energy = {k: v / total for k, v in energy.items()}

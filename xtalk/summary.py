@@ -7,18 +7,73 @@ import numpy as np
 from . import bearing
 from .case import Case
 from .convert import as_plant
-from .frequency import ZERO_REASON, Peak, crosstalk, frf, grid, peaks
+from .frequency import ZERO_REASON, CrossTalk, Peak, crosstalk_all, frf, grid, peaks
 from .model import Linear, Plant, linearize, matrices
 from .modes import modes
 
-__all__ = ["PAPER_FORCE_N", "bode", "crosstalk_summary", "info", "modes_summary", "nominal_force", "peak_entry"]
+__all__ = [
+    "PAPER_FORCE_N",
+    "bode",
+    "crosstalk_summary",
+    "info",
+    "is_paper_layout",
+    "modes_summary",
+    "nominal_force",
+    "nominal_forces",
+    "peak_entry",
+]
 
 #: The force the paper quotes for e_d = 0.02 V (§5.1) [N].
 PAPER_FORCE_N = 1328.0
 
 
+def is_paper_layout(lin: Linear) -> bool:
+    """True for a model with the paper table's drives and sensors (``e_h``, ``e_v``; ``a_h_center``, ``a_v_edge``).
+
+    Such a model keeps the JSON keys of the paper's tables (``peaks``, ``peaks_vertical_drive``,
+    ``vertical_drive``) beside the per-channel lists every model gets.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    Returns
+    -------
+    bool
+        Whether the paper's keys apply.
+    """
+    return lin.inputs[:2] == ("e_h", "e_v") and {"a_h_center", "a_v_edge"} <= set(lin.outputs)
+
+
+def nominal_forces(model: Case | Plant) -> dict[str, float]:
+    """Blocked-coil force of every driver at the drive level, by input [N].
+
+    Voltage amplifier: Gamma A_m e_d / R (the coil force at zero velocity, and also at the
+    electro-mechanical series resonance where back-EMF and inductive drop cancel). Current
+    amplifier: Gamma G_i e_d.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    dict
+        Input name -> force [N].
+    """
+    plant = as_plant(model, "nominal_forces")
+    e_d = plant.case["drive.level"]
+    voltage = plant.case.get("amplifier.mode") == "voltage"
+    return {
+        d.input: d.force_factor * (d.gain / d.resistance if voltage else d.transconductance) * e_d
+        for d in plant.machine.drivers
+    }
+
+
 def nominal_force(model: Case | Plant) -> float:
-    """Blocked-coil force of the horizontal driver at the drive level [N].
+    """Blocked-coil force of the first driver (the paper's horizontal one) at the drive level [N].
 
     Voltage amplifier: Gamma A_m e_d / R (the coil force at zero velocity, and also at the
     electro-mechanical series resonance where back-EMF and inductive drop cancel). Current
@@ -35,13 +90,9 @@ def nominal_force(model: Case | Plant) -> float:
         The force [N].
 
     """
-    case = model.case if isinstance(model, Plant) else model
-    if not isinstance(case, Case):
+    if not isinstance(model, (Case, Plant)):
         raise TypeError(f"nominal_force: got {type(model).__name__}; expected a Case or a Plant.")
-    gamma, e_d = case["coil_h.force_factor"], case["drive.level"]
-    if case.get("amplifier.mode") == "voltage":
-        return gamma * case["amplifier.gain"] * e_d / case["coil_h.resistance"]
-    return gamma * case["amplifier.transconductance"] * e_d
+    return next(iter(nominal_forces(model).values()))
 
 
 def info(model: Case | Plant) -> dict:
@@ -61,29 +112,59 @@ def info(model: Case | Plant) -> dict:
     plant = as_plant(model, "info")
     case = model if isinstance(model, Case) else plant.case
     k, _ = matrices(plant)
-    h0 = plant.h0
-    theta = 2
-    return {
+    m = plant.machine
+
+    def film(pt) -> dict:
+        p, h0 = pt.pad, pt.h0
+        return {
+            "h0_m": h0,
+            "stiffness_N_per_m": float(bearing.stiffness(p, h0)),
+            "pressure_ratio": float(bearing.pressure_ratio(p, h0)),
+            "load_N": float(bearing.load(p, h0)),
+            "beta": float(bearing.beta(p, h0)),
+            "effective_area_m2": float(p.effective_area),
+        }
+
+    pads = {name: film(pt) for name, pt in m.pads.items()}
+    forces = nominal_forces(plant)
+    voltage = case.get("amplifier.mode") == "voltage"
+    data = {
         "case": case.name,
         "title": case.title,
         "chain": list(case.chain),
-        "film": {
-            "h0_m": h0,
-            "stiffness_N_per_m": float(bearing.stiffness(plant.pad, h0)),
-            "pressure_ratio": float(bearing.pressure_ratio(plant.pad, h0)),
-            "load_N": float(bearing.load(plant.pad, h0)),
-            "beta": float(bearing.beta(plant.pad, h0)),
-            "effective_area_m2": float(plant.pad.effective_area),
+        "machine": {
+            "space": m.space,
+            "coordinates": [{"name": d, "unit": u} for d, u in zip(plant.dofs, plant.dof_units, strict=True)],
+            "bodies": [{"name": b.name, "mass_kg": b.mass, "coordinates": list(b.coordinates)} for b in m.bodies],
+            "films": [{"name": f.name, "group": f.group, "pad": f.pad, "between": list(f.bodies)} for f in m.films],
+            "drivers": [{"input": d.input, "body": d.body, "sensor": d.sensor or None} for d in m.drivers],
+            "sensors": [{"output": s.output, "body": s.body, "quantity": s.quantity} for s in m.sensors],
+            "stiffness_diagonal": [
+                {"coordinate": d, "value": float(k[j, j]), "unit": "N/m" if u == "m" else "N*m/rad"}
+                for j, (d, u) in enumerate(zip(plant.dofs, plant.dof_units, strict=True))
+            ],
         },
-        "nominal_force_N": nominal_force(case),
-        "nominal_force_convention": "blocked-coil force Gamma*A_m*e_d/R of the horizontal driver",
-        "paper_force_N": PAPER_FORCE_N,
-        "pitch_stiffness_N_m_per_rad": float(k[theta, theta]),
-        "moving_mass_h_kg": float(plant.mass[0, 0] + plant.mass[3, 3]),
+        "film": next(iter(pads.values())),
+        "pads": pads,
+        "nominal_force_N": next(iter(forces.values())),
+        "nominal_forces_N": forces,
+        "nominal_force_convention": (
+            "blocked-coil force Gamma*A_m*e_d/R of each driver"
+            if voltage
+            else "coil force Gamma*G_i*e_d of each driver"
+        ),
         "parameters": {
             key: {"value": v.si, "unit": v.unit, "source": v.source, "file": v.file} for key, v in case.values.items()
         },
     }
+    if "theta_t" in plant.dofs and "x_h" in plant.dofs:  # the paper table's quantities
+        theta = plant.dof("theta_t")
+        data["paper_force_N"] = PAPER_FORCE_N
+        data["pitch_stiffness_N_m_per_rad"] = float(k[theta, theta])
+        data["moving_mass_h_kg"] = float(
+            plant.mass[plant.dof("x_t"), plant.dof("x_t")] + plant.mass[plant.dof("x_h"), plant.dof("x_h")]
+        )
+    return data
 
 
 def peak_entry(p: Peak) -> dict:
@@ -113,8 +194,19 @@ def _on_grid(model: Case | Plant, what: str) -> tuple[Case, Linear, np.ndarray, 
     return case, lin, omega, frf(lin, omega)
 
 
+def _channel_entry(lin: Linear, p: Peak) -> dict:
+    """One row of the per-channel peak list: input, output, frequency, amplitude with its unit."""
+    unit = lin.output_units[lin.output(p.output)]
+    row = {"input": p.input, "output": p.output, "unit": unit, **peak_entry(p)}
+    value = row.pop("accel_mps2")
+    row["value"] = value
+    if unit == "m/s^2":
+        row["accel_mps2"] = value
+    return row
+
+
 def bode(model: Case | Plant) -> tuple[dict, dict]:
-    """Peak table under horizontal drive (and vertical drive) plus the arrays to plot.
+    """Peaks of every sensor under every drive, plus the arrays to plot.
 
     Parameters
     ----------
@@ -124,29 +216,52 @@ def bode(model: Case | Plant) -> tuple[dict, dict]:
     Returns
     -------
     (dict, dict)
-        The ``xtalk bode --json`` contract, and the arrays the figures need.
+        The ``xtalk bode --json`` contract (``channels``: one entry per input and sensor; the
+        paper's cases also keep ``peaks`` under e_h and ``peaks_vertical_drive`` under e_v), and
+        the arrays the figures need.
 
     """
     case, lin, omega, h = _on_grid(model, "bode")
     e_d = case["drive.level"]
-    pk = peaks(lin, omega, e_d, "e_h", response=h)
-    pv = peaks(lin, omega, e_d, "e_v", response=h)
+    by_input = {inp: peaks(lin, omega, e_d, inp, response=h) for inp in lin.inputs}
 
     def table(result):
         return {n: peak_entry(p) for n, p in result.items()}
 
-    data = {
-        "case": case.name,
-        "drive_V": e_d,
-        "peaks": table(pk),
-        "peaks_vertical_drive": table(pv),
-        "band_hz": [float(omega[0] / (2 * np.pi)), float(omega[-1] / (2 * np.pi))],
+    data: dict = {"case": case.name, "drive_V": e_d}
+    if is_paper_layout(lin):
+        data["peaks"] = table(by_input["e_h"])
+        data["peaks_vertical_drive"] = table(by_input["e_v"])
+    data["channels"] = [_channel_entry(lin, p) for result in by_input.values() for p in result.values()]
+    data["band_hz"] = [float(omega[0] / (2 * np.pi)), float(omega[-1] / (2 * np.pi))]
+    first, *rest = by_input.values()
+    arrays = {"lin": lin, "omega": omega, "response": h, "peaks": first, "by_input": by_input}
+    arrays["peaks_v"] = rest[0] if rest else {}
+    return data, arrays
+
+
+def _ratio_entry(ct: CrossTalk, f: np.ndarray) -> dict:
+    if ct.zero_by_symmetry:  # the same keys, null: its "worst ratio" would be rounding noise
+        return {
+            "peak_ratio": None,
+            "peak_ratio_freq_hz": None,
+            "peak_transfer_mps2_per_V": None,
+            "exceeds_limit_hz": [],
+            "zero_by_symmetry": True,
+            "reason": ZERO_REASON,
+        }
+    k = ct.peak_index
+    return {
+        "peak_ratio": float(ct.ratio[k]),
+        "peak_ratio_freq_hz": float(f[k]),
+        "peak_transfer_mps2_per_V": float(np.abs(ct.transfer).max()),
+        "exceeds_limit_hz": ct.exceeded_hz,
+        "zero_by_symmetry": False,
     }
-    return data, {"lin": lin, "omega": omega, "response": h, "peaks": pk, "peaks_v": pv}
 
 
 def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
-    """Worst cross-axis ratio of both drive axes and the bands above the limit.
+    """Worst cross-axis ratio of every drive at every other sensor, and the bands above the limit.
 
     Parameters
     ----------
@@ -156,36 +271,28 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
     Returns
     -------
     (dict, dict)
-        The ``xtalk crosstalk --json`` contract, and the results the figures need.
+        The ``xtalk crosstalk --json`` contract (``ratios``: one entry per drive and cross
+        sensor; the paper's cases also keep e_h's entry at the top level and e_v's under
+        ``vertical_drive``), and the results the figures need.
 
     """
     case, lin, omega, h = _on_grid(model, "crosstalk_summary")
     limit = case["analysis.crosstalk_limit"]
-    ch = crosstalk(lin, omega, limit, "e_h", response=h)
-    cv = crosstalk(lin, omega, limit, "e_v", response=h)
+    results = crosstalk_all(lin, omega, limit, response=h)
     f = omega / (2 * np.pi)
-
-    def part(ct):
-        if ct.zero_by_symmetry:  # the same keys, null: its "worst ratio" would be rounding noise
-            return {
-                "peak_ratio": None,
-                "peak_ratio_freq_hz": None,
-                "peak_transfer_mps2_per_V": None,
-                "exceeds_limit_hz": [],
-                "zero_by_symmetry": True,
-                "reason": ZERO_REASON,
-            }
-        k = ct.peak_index
-        return {
-            "peak_ratio": float(ct.ratio[k]),
-            "peak_ratio_freq_hz": float(f[k]),
-            "peak_transfer_mps2_per_V": float(np.abs(ct.transfer).max()),
-            "exceeds_limit_hz": ct.exceeded_hz,
-            "zero_by_symmetry": False,
-        }
-
-    data = {"case": case.name, **part(ch), "limit": limit, "vertical_drive": part(cv)}
-    return data, {"results": [ch, cv]}
+    data: dict = {"case": case.name}
+    if is_paper_layout(lin):
+        by_input = {ct.input: ct for ct in results}
+        data.update(_ratio_entry(by_input["e_h"], f))
+        data["limit"] = limit
+        data["vertical_drive"] = _ratio_entry(by_input["e_v"], f)
+    else:
+        data["limit"] = limit
+    data["ratios"] = [
+        {"input": ct.input, "test_output": ct.test_output, "cross_output": ct.cross_output, **_ratio_entry(ct, f)}
+        for ct in results
+    ]
+    return data, {"results": results}
 
 
 def modes_summary(model: Case | Plant) -> tuple[dict, dict]:

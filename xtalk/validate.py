@@ -7,7 +7,8 @@ milliseconds) and, if any matrix entry or eigenvalue is not finite, raises
 :class:`~xtalk.errors.InputError` naming the keys responsible, so such a case never reaches an
 analysis that would fail with an internal error or print numbers of 1e280.
 
-The keys responsible are found by comparison with a reference case (the shipped ``basic`` case):
+The keys responsible are found by comparison with a reference case (the shipped case that shares
+most keys with it: ``basic`` for the paper's table, ``three_axis`` for a three-axis one):
 keys are ranked by how many decades their value lies from the reference's, and reset to the
 reference value one at a time, most extreme first, until the model is finite; of the keys reset,
 those the model stays finite without resetting are dropped again, and the rest are the culprits.
@@ -108,22 +109,39 @@ def require_finite_model(case: Case, where: str | None = None, reference: Case |
     where : str, optional
         What set the values (a file, ``--set``, ``--param``); default: the files of the case.
     reference : Case, optional
-        Case of plausible values the culprits are found against; default: the shipped ``basic``.
+        Case of plausible values the culprits are found against; default: the shipped case that
+        shares most keys with it (``basic``, ``three_axis``).
 
     """
     if model_is_finite(case):
         return
-    if reference is None:
-        from .case import CASES_DIR, load
-
-        reference = load(CASES_DIR / "basic.toml")  # the shipped one: a user's ./cases/basic.toml may be the culprit
+    reference = _reference(case) if reference is None else reference
     keys = culprits(case, reference)
-    detail = ", ".join(f"{k} = {_given(case.values, k)} (basic: {_given(reference.values, k)})" for k in keys)
+    detail = ", ".join(f"{k} = {_given(case.values, k)} ({reference.name}: {_given(reference.values, k)})" for k in keys)
     origin = where or ", ".join(sorted({case.values[k].file for k in keys})) or case.chain[-1]
     raise InputError(
         f"{origin}: these values make the model non-finite (overflow or division by zero in the film, mass or coil "
         f"terms): {detail or 'no single key identified'}; expected values within a few decades of a real table's."
     )
+
+
+def _reference(case: Case) -> Case:
+    """The shipped case without ``extends`` that shares most keys with ``case``.
+
+    The shipped ones, not the search path's: a user's ./cases/basic.toml may be the culprit.
+    """
+    from .case import CASES_DIR, load
+
+    best, overlap = None, -1
+    for path in sorted(CASES_DIR.glob("*.toml")):
+        if "extends" in path.read_text(encoding="utf-8").split("[", 1)[0]:
+            continue
+        ref = load(path)
+        n = len(set(ref.values) & set(case.values))
+        if n > overlap:
+            best, overlap = ref, n
+    assert best is not None  # the package ships basic.toml
+    return best
 
 
 def _given(values: Mapping, key: str) -> str:
