@@ -9,8 +9,11 @@ from xtalk's assembled rows or matrices, by one builder for planar and spatial m
   rotations); the machine's x-z plane is Exudyn's x-y plane (machine z is Exudyn y), and xtalk's
   theta (turning x towards z) is Exudyn's rotation about its z axis;
 - a free body of a spatial machine is Exudyn's rigid body with Tait-Bryan rotations about the
-  machine axes (``NodeRigidBodyRxyz``, exact rotations), its node at the mass centre, with the
-  full inertia tensor about it;
+  machine axes (``NodeRigidBodyRxyz``, exact rotations) and its mass, mass centre and inertia
+  tensor about the mass centre (moved to the node by Exudyn's ``RigidBodyInertia``); its node
+  sits at the frame origin chosen by :func:`exudyn_origin` (for the digits of Exudyn's
+  finite-difference Jacobian), so its coordinates are mapped to xtalk's (translation of the mass
+  centre, rotation) by the small-motion kinematics in :attr:`Built.coordinates`;
 - a guided armature is a ``Node1D`` with an ``ObjectMass1D`` whose reference rotation turns its
   local x onto the axis. (Pitfall: the same mass on a ``NodeGenericODE2`` gave a numerically
   differentiated stiffness with a zero column for that coordinate together with user-function
@@ -55,8 +58,9 @@ from exudyn.rigidBodyUtilities import RigidBodyInertia
 from xtalk import case, frequency, model, timedomain, topology
 
 #: Undamped mechanical eigenfrequencies and linearised matrices, Exudyn vs xtalk. Issue 10 §3 a asks
-#: 0.1 %; they agree to about 1e-9 (Exudyn differentiates the film user functions numerically), and
-#: 0.1 % would let a lost 7.8 mm force height through (it moves the basic frequencies by only 1.5e-4) [1].
+#: 0.1 %; they agree to 2.7e-10 (planar) and 3.5e-9 (spatial; K entries to 5.4e-10 of the largest),
+#: the level of Exudyn's forward-difference Jacobian of the film user functions; 0.1 % would let a
+#: lost 7.8 mm force height through (it moves the basic frequencies by only 1.5e-4) [1].
 EIGEN_RTOL = 1e-6
 #: Steady-state fundamental of each sensor and film closing, Exudyn vs xtalk (issue 10 §3 b) [1].
 STEADY_RTOL = 1e-2
@@ -329,6 +333,7 @@ def _cases(paper_cases: dict[str, case.Case], three: case.Case) -> dict[str, cas
         "three_axis": three,
         "three_axis-symmetric": three.with_values({"geometry.x_force_height": 0.0, "geometry.y_force_height": 0.0}),
         "three_axis-skewed": _skewed(three),
+        "afl-offset-base-pad": paper_cases["afl"].with_values({"geometry.base_pad_offset": 0.013}),
     }
 
 
@@ -355,10 +360,7 @@ def test_mechanical_eigenfrequencies_match_exudyn(paper_cases, three_axis, name)
 def test_linearised_matrices_match_exudyn(paper_cases, three_axis, name):
     # the coupling terms (force heights, pad spans and offsets, mass centre, products of inertia)
     # show in the matrices entry by entry, not only in the frequencies
-    if name == "afl-offset-base-pad":
-        c = paper_cases["afl"].with_values({"geometry.base_pad_offset": 0.013})
-    else:
-        c = _cases(paper_cases, three_axis)[name]
+    c = _cases(paper_cases, three_axis)[name]
     plant = model.assemble(c)
     k, cd = model.matrices(plant)
     built = build(machine_of(c))
@@ -470,8 +472,10 @@ class Drive:
 #: amplitudes by < 1e-4 (measured); after 60 periods the fundamentals move by 3e-4 over 10 periods.
 BASIC_DRIVE = Drive("e_h", 100.0, 30.0, 2e-4, 60)
 #: three_axis: X drive at 250 Hz, below the pitch mode (345 Hz) that its 8 mm force height excites;
-#: the X films swing by about 27 % of h0, and the pitch channel a_z_edge is 3.8 % off its linear
-#: value. 40 steps per period (fastest mode 614 Hz: omega*h = 0.39).
+#: the X films swing by about 27 % of h0, and the pitch channel a_z_edge is 3.9 % off its linear
+#: value. 40 steps per period (fastest mode 614 Hz: omega*h = 0.39); halving the step moves the
+#: fundamentals by 5.7e-5 (1.2e-4 on the skewed variant), 60 instead of 120 periods by 1.6e-4
+#: (measured).
 THREE_AXIS_DRIVE = Drive("e_x", 250.0, 38.0, 1e-4, 60)
 
 
@@ -637,9 +641,12 @@ def test_high_drive_point_is_nonlinear_and_settled(high_drive):
     if run.point is not None:
         assert run.point.converged and not run.point.contact
         assert 1 - run.point.min_gap_m / run.h0 == pytest.approx(run.xtalk.excursion, rel=1e-9)
+    for part in ("sensors", "films"):
+        now, before = getattr(run.exudyn, part), getattr(run.exudyn_earlier, part)
+        top = max(abs(y) for y in now.values())
+        for name, y in now.items():  # channels zero by symmetry: rounding, not settling
+            assert abs(y - before[name]) <= SETTLE_RTOL * max(abs(y), SYMMETRIC_ZERO * top), (part, name)
     top = max(abs(y) for y in run.exudyn.sensors.values())
-    for name, y in run.exudyn.sensors.items():  # channels zero by symmetry: rounding, not settling
-        assert abs(y - run.exudyn_earlier.sensors[name]) <= SETTLE_RTOL * max(abs(y), SYMMETRIC_ZERO * top), name
     # some channel is off its linear value by several times the tolerance, in Exudyn too
     off = max(
         abs(abs(y) - abs(run.linear[k])) / abs(y)

@@ -117,7 +117,9 @@ def require_finite_model(case: Case, where: str | None = None, reference: Case |
         return
     reference = _reference(case) if reference is None else reference
     keys = culprits(case, reference)
-    detail = ", ".join(f"{k} = {_given(case.values, k)} ({reference.name}: {_given(reference.values, k)})" for k in keys)
+    detail = ", ".join(
+        f"{k} = {_given(case.values, k)} ({reference.name}: {_given(reference.values, k)})" for k in keys
+    )
     origin = where or ", ".join(sorted({case.values[k].file for k in keys})) or case.chain[-1]
     raise InputError(
         f"{origin}: these values make the model non-finite (overflow or division by zero in the film, mass or coil "
