@@ -57,6 +57,8 @@ from exudyn.rigidBodyUtilities import RigidBodyInertia
 
 from xtalk import case, frequency, model, timedomain, topology
 
+from .conftest import HIDDEN, with_effect
+
 #: Undamped mechanical eigenfrequencies and linearised matrices, Exudyn vs xtalk. Issue 10 §3 a asks
 #: 0.1 %; they agree to 2.7e-10 (planar) and 3.5e-9 (spatial; K entries to 5.4e-10 of the largest),
 #: the level of Exudyn's forward-difference Jacobian of the film user functions; 0.1 % would let a
@@ -96,7 +98,14 @@ class Built:
     sensors: dict[str, int]  # machine sensor output -> Exudyn sensor (3-D vector)
     film_sensors: dict[str, int]  # film pair name -> Exudyn sensor of the connector displacement
     film_rest: dict[str, float]  # film pair name -> the normal component of that displacement at rest [m]
-    coordinates: np.ndarray  # Exudyn's ODE2 coordinates per machine coordinate at small motion, q_exu = T q
+    coordinates: np.ndarray  # Exudyn's ODE2 coordinates per coordinate of ``dofs`` at small motion, q_exu = T q
+    dofs: tuple[str, ...]  # xtalk's coordinates: the machine's, then a rocking housing's pitch
+    fixed: tuple[int, ...]  # Exudyn coordinates held at rest in (a) (the guides of a rocking housing)
+
+    def eigenfrequencies(self) -> np.ndarray:
+        """Exudyn's undamped eigenfrequencies at rest, ascending [Hz]."""
+        f = self.mbs.ComputeODE2Eigenvalues(convert2Frequencies=True, constrainedCoordinates=list(self.fixed))[0]
+        return np.sort(f)
 
     def linearised(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exudyn's linearised M, K, D at rest in the machine's coordinates (``T^T X T``)."""
@@ -144,13 +153,34 @@ def _guide_rotation(axis: np.ndarray) -> list[list[float]]:
     return np.column_stack([a, b, np.cross(a, b)]).tolist()
 
 
-def build(m: topology.Machine, forces: dict[str, Callable[[float], float]] | None = None) -> Built:
+@dataclass(frozen=True)
+class Rocking:
+    """A guided vertical body that also pitches on its mounts: effect ``mount_pitch_compliance``, rebuilt.
+
+    The housing becomes a rigid body whose mass centre travels along its guide and which turns
+    about the horizontal axis y (x towards z) on a rotational spring-damper to ground; its other
+    coordinates are held at rest (Exudyn's ``constrainedCoordinates``), so only (a) uses it.
+    """
+
+    body: str
+    coordinate: str  # xtalk's name of the pitch coordinate (turning x towards z)
+    stiffness: float  # [N*m/rad]
+    inertia: float  # about the axis through the mass centre [kg*m^2]
+    damping: float  # [N*m*s/rad]
+
+
+def build(
+    m: topology.Machine, forces: dict[str, Callable[[float], float]] | None = None, rocking: Rocking | None = None
+) -> Built:
     """Exudyn system of a machine description.
 
-    ``forces`` maps drive inputs to prescribed coil forces f(t) along the driver's line of action [N].
+    ``forces`` maps drive inputs to prescribed coil forces f(t) along the driver's line of action [N];
+    ``rocking`` lets one guided vertical body pitch as well (for the eigen-analysis only).
     """
     if any(s.rotation is not None for s in m.springs):
         raise ValueError("build: rotational springs are not modelled in the Exudyn rebuild")
+    if rocking is not None and (forces or abs(m.body(rocking.body).axis[2]) != 1.0):
+        raise ValueError("build: a rocking housing must be guided along z, and is for the eigen-analysis only")
     origin = exudyn_origin(m)
 
     def place(p: np.ndarray) -> np.ndarray:
@@ -160,10 +190,31 @@ def build(m: topology.Machine, forces: dict[str, Callable[[float], float]] | Non
     sc = exu.SystemContainer()
     mbs = sc.AddSystem()
     ground = mbs.AddObject(eii.ObjectGround(referencePosition=[0.0, 0.0, 0.0]))
+    ground_coordinate = mbs.AddMarker(
+        eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()), coordinate=0)
+    )
     objects, nodes = {}, {}
-    for body in m.bodies:  # every node at the body's mass centre, unrotated at rest
+    rocks = rocking.body if rocking is not None else ""
+    for body in m.bodies:  # every node unrotated at rest
         c = place(body.centre)
-        if not body.free:  # at Exudyn's origin (exudyn_origin says why)
+        if body.name == rocks:  # node at its mass centre: the pivot of its pitch
+            j = rocking.inertia  # type: ignore[union-attr]
+            if m.space == "planar":
+                nodes[body.name] = mbs.AddNode(eii.NodeRigidBody2D(referenceCoordinates=[c[0], c[1], 0.0]))
+                obj = eii.ObjectRigidBody2D(mass=body.mass, inertia=j, nodeNumber=nodes[body.name])
+            else:
+                nodes[body.name] = mbs.AddNode(eii.NodeRigidBodyRxyz(referenceCoordinates=[*c, 0.0, 0.0, 0.0]))
+                obj = eii.ObjectRigidBody(mass=body.mass, inertia=[j, j, j, 0.0, 0.0, 0.0], nodeNumber=nodes[body.name])
+            objects[body.name] = mbs.AddObject(obj)
+            pitch = mbs.AddMarker(
+                eii.MarkerNodeCoordinate(nodeNumber=nodes[body.name], coordinate=2 if m.space == "planar" else 4)
+            )
+            mbs.AddObject(
+                eii.ObjectConnectorCoordinateSpringDamper(
+                    markerNumbers=[ground_coordinate, pitch], stiffness=rocking.stiffness, damping=rocking.damping
+                )
+            )
+        elif not body.free:  # at Exudyn's origin (exudyn_origin says why)
             nodes[body.name] = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0]))
             objects[body.name] = mbs.AddObject(
                 eii.ObjectMass1D(
@@ -194,6 +245,11 @@ def build(m: topology.Machine, forces: dict[str, Callable[[float], float]] | Non
 
     def point(body: str, at: np.ndarray) -> tuple[int, np.ndarray]:
         """A position marker at a machine point of a body, and where that marker is at rest (Exudyn frame)."""
+        if body == rocks:
+            p = place(at)
+            return mbs.AddMarker(
+                eii.MarkerBodyPosition(bodyNumber=objects[body], localPosition=list(p - place(m.body(body).centre)))
+            ), p
         if body == topology.GROUND or not m.body(body).free:
             # a guided body does not rotate: every point moves with its node; the ground end is fixed
             number = ground if body == topology.GROUND else objects[body]
@@ -273,23 +329,45 @@ def build(m: topology.Machine, forces: dict[str, Callable[[float], float]] | Non
     mbs.Assemble()
     # a planar node is the mass centre; a spatial node is Exudyn's origin o, which moves by
     # u_c + theta x (o - c) = u_c - skew(o - c) theta at small rotations
-    t = np.zeros((mbs.systemData.ODE2Size(), len(m.coordinates)))
+    dofs = (*m.coordinates, *((rocking.coordinate,) if rocking is not None else ()))
+    t = np.zeros((mbs.systemData.ODE2Size(), len(dofs)))
+    fixed: list[int] = []
     col = 0
     for body in m.bodies:
         row, n = mbs.GetNodeODE2Index(nodes[body.name]), len(body.coordinates)
-        t[row : row + n, col : col + n] = np.eye(n)  # Exudyn's node order is xtalk's: translations, rotations
+        if body.name == rocks:  # guide along z (Exudyn y in the plane), pitch: x towards z is -ry in space
+            guide, turn, held = (1, 2, [0]) if m.space == "planar" else (2, 4, [0, 1, 3, 5])
+            t[row + guide, col] = body.axis[2]
+            t[row + turn, dofs.index(rocking.coordinate)] = 1.0 if m.space == "planar" else -1.0  # type: ignore[union-attr]
+            fixed += [row + k for k in held]
+        else:
+            t[row : row + n, col : col + n] = np.eye(n)  # Exudyn's node order is xtalk's: translations, rotations
         if body.free and m.space == "spatial":
             r = -place(body.centre)
             t[row : row + 3, col + 3 : col + 6] = -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
         col += n
-    return Built(sc, mbs, m, sensors, film_sensors, film_rest, t)
+    return Built(sc, mbs, m, sensors, film_sensors, film_rest, t, dofs, tuple(fixed))
 
 
-def machine_of(c: case.Case) -> topology.Machine:
-    """The case's machine description (a case with effects is refused: effects are not modelled here)."""
-    if c.effects:
-        raise ValueError(f"machine_of: effects {sorted(c.effects)} are not modelled in the Exudyn rebuild")
-    return topology.describe(c)
+def exudyn_model(c: case.Case, forces: dict[str, Callable[[float], float]] | None = None) -> Built:
+    """The Exudyn system of a case's machine (of the effects, only ``mount_pitch_compliance`` is rebuilt)."""
+    effects = c.effects
+    other = sorted(set(effects) - {"mount_pitch_compliance"})
+    if other:
+        raise ValueError(f"exudyn_model: effects {other} are not modelled in the Exudyn rebuild")
+    m = topology.describe(c)
+    rocking = None
+    if effects:
+        p = effects["mount_pitch_compliance"]
+        housing = m.body(m.targets["housing"])
+        rocking = Rocking(
+            housing.name,
+            "theta_" + housing.coordinates[0].rsplit("_", 1)[-1],  # xtalk's name for it (effects.py)
+            p["stiffness"],
+            p["inertia"],
+            2 * p["damping_ratio"] * np.sqrt(p["stiffness"] * p["inertia"]),
+        )
+    return build(m, forces, rocking)
 
 
 # --- cases --------------------------------------------------------------------------------------------
@@ -334,10 +412,25 @@ def _cases(paper_cases: dict[str, case.Case], three: case.Case) -> dict[str, cas
         "three_axis-symmetric": three.with_values({"geometry.x_force_height": 0.0, "geometry.y_force_height": 0.0}),
         "three_axis-skewed": _skewed(three),
         "afl-offset-base-pad": paper_cases["afl"].with_values({"geometry.base_pad_offset": 0.013}),
+        # the housing rocking on its mounts, at the effect's hidden (non-default) stiffness
+        "basic-rocking": with_effect(
+            paper_cases["basic"], "mount_pitch_compliance", **HIDDEN["mount_pitch_compliance"]
+        ),
+        "three_axis-rocking": with_effect(three, "mount_pitch_compliance", **HIDDEN["mount_pitch_compliance"]),
     }
 
 
-CASES = ("basic", "basic-offset-base-pad", "afl", "oft", "three_axis", "three_axis-symmetric", "three_axis-skewed")
+CASES = (
+    "basic",
+    "basic-offset-base-pad",
+    "afl",
+    "oft",
+    "basic-rocking",
+    "three_axis",
+    "three_axis-symmetric",
+    "three_axis-skewed",
+    "three_axis-rocking",
+)
 
 
 # --- (a) mechanical natural frequencies and matrices -------------------------------------------------------------
@@ -350,23 +443,27 @@ def test_mechanical_eigenfrequencies_match_exudyn(paper_cases, three_axis, name)
     k, _ = model.matrices(plant)
     ours = np.sqrt(sl.eigh(k, plant.mass, eigvals_only=True)) / (2 * np.pi)
     # Exudyn differentiates its own equations (films through the user functions) at rest
-    built = build(machine_of(c))
-    theirs = np.sort(built.mbs.ComputeODE2Eigenvalues(convert2Frequencies=True)[0])
-    assert len(theirs) == len(ours) == (5 if plant.machine.space == "planar" else 9)
+    built = exudyn_model(c)
+    theirs = built.eigenfrequencies()
+    assert len(theirs) == len(ours) == (5 if plant.machine.space == "planar" else 9) + ("rocking" in name)
     np.testing.assert_allclose(theirs, ours, rtol=EIGEN_RTOL)
 
 
-@pytest.mark.parametrize("name", ["afl-offset-base-pad", "three_axis", "three_axis-skewed"])
+@pytest.mark.parametrize(
+    "name", ["afl-offset-base-pad", "basic-rocking", "three_axis", "three_axis-skewed", "three_axis-rocking"]
+)
 def test_linearised_matrices_match_exudyn(paper_cases, three_axis, name):
     # the coupling terms (force heights, pad spans and offsets, mass centre, products of inertia)
     # show in the matrices entry by entry, not only in the frequencies
     c = _cases(paper_cases, three_axis)[name]
     plant = model.assemble(c)
     k, cd = model.matrices(plant)
-    built = build(machine_of(c))
-    assert plant.dofs == built.machine.coordinates
+    built = exudyn_model(c)
+    idx = [plant.dof(d) for d in built.dofs]
+    assert sorted(idx) == list(range(plant.n_dof))
     mass, stiff, damp = built.linearised()
     for what, ours, theirs in (("M", plant.mass, mass), ("K", k, stiff), ("D", cd, damp)):
+        ours = ours[np.ix_(idx, idx)]
         np.testing.assert_allclose(
             theirs, ours, rtol=EIGEN_RTOL, atol=EIGEN_RTOL * np.abs(ours).max(), err_msg=f"{name}: {what}"
         )
@@ -412,9 +509,10 @@ def test_voltage_drive_frf_matches_hand_derived_coil_circuits_on_exudyn_mechanic
     # from Exudyn's M, K, D), the currents are I = (Z_e + G Y G)^-1 A_m E, Z_e = diag(R + j omega L),
     # G = diag(Gamma), and the coordinates X = (K - omega^2 M + j omega D)^-1 P G I.
     c = _cases(paper_cases, three_axis)[name]
-    m = machine_of(c)
+    built = exudyn_model(c)
+    m = built.machine
     assert c["amplifier.mode"] == "voltage"
-    mass, stiff, damp = build(m).linearised()
+    mass, stiff, damp = built.linearised()
     pick = np.array([hand_row(m, d.body, d.at, d.direction) for d in m.drivers]).T
     gam = np.diag([d.force_factor for d in m.drivers])
     res = np.array([d.resistance for d in m.drivers])
@@ -504,11 +602,11 @@ def _coil_force(c: case.Case, d: topology.Driver, drive: Drive) -> complex:
 
 def exudyn_steady(c: case.Case, drive: Drive) -> tuple[Fundamentals, Fundamentals]:
     """Exudyn's RK4 steady state under the prescribed coil force: the last period and SETTLE_BACK earlier."""
-    m = machine_of(c)
+    m = topology.describe(c)
     w = 2 * np.pi * drive.freq_hz
     driver = next(d for d in m.drivers if d.input == drive.input)
     force = _coil_force(c, driver, drive)
-    built = build(m, {drive.input: lambda t: (force * np.exp(1j * w * t)).real})
+    built = exudyn_model(c, {drive.input: lambda t: (force * np.exp(1j * w * t)).real})
     mbs = built.mbs
     # Exudyn's own linear steady state, mapped from the machine's coordinates to its own
     mass, stiff, damp = mbs.ComputeLinearizedSystem()
