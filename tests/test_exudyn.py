@@ -60,8 +60,10 @@ from xtalk import case, frequency, model, timedomain, topology
 from .conftest import HIDDEN, with_effect
 
 #: Undamped mechanical eigenfrequencies and linearised matrices, Exudyn vs xtalk. Issue 10 §3 a asks
-#: 0.1 %; they agree to 2.7e-10 (planar) and 3.5e-9 (spatial; K entries to 5.4e-10 of the largest),
-#: the level of Exudyn's forward-difference Jacobian of the film user functions; 0.1 % would let a
+#: 0.1 %; they agree to 2.7e-10 (paper cases), 3.5e-9 (three_axis), at worst 2.1e-7 (the
+#: suspension mode with an off-centre planar table), and M, K, D entry by entry to 5.4e-10 of their
+#: largest entry: the level of Exudyn's forward-difference Jacobian of the film user functions
+#: (about 4e-10 of the film stiffness), which the soft suspension modes amplify. 0.1 % would let a
 #: lost 7.8 mm force height through (it moves the basic frequencies by only 1.5e-4) [1].
 EIGEN_RTOL = 1e-6
 #: Steady-state fundamental of each sensor and film closing, Exudyn vs xtalk (issue 10 §3 b) [1].
@@ -243,20 +245,25 @@ def build(
                 )
             )
 
+    def node_at(body: str) -> np.ndarray:
+        """Where a body's node is at rest, in Exudyn's frame [m]."""
+        b = m.body(body)
+        return place(b.centre) if body == rocks or (b.free and m.space == "planar") else np.zeros(3)
+
+    def local(body: str, at: np.ndarray) -> np.ndarray:
+        """Where a machine point of a body is relative to its node, in Exudyn's frame [m]."""
+        if not m.body(body).free and body != rocks:
+            return np.zeros(3)  # a guided body does not rotate: every point moves with its node
+        return place(at) - node_at(body)
+
     def point(body: str, at: np.ndarray) -> tuple[int, np.ndarray]:
         """A position marker at a machine point of a body, and where that marker is at rest (Exudyn frame)."""
-        if body == rocks:
-            p = place(at)
-            return mbs.AddMarker(
-                eii.MarkerBodyPosition(bodyNumber=objects[body], localPosition=list(p - place(m.body(body).centre)))
-            ), p
-        if body == topology.GROUND or not m.body(body).free:
-            # a guided body does not rotate: every point moves with its node; the ground end is fixed
-            number = ground if body == topology.GROUND else objects[body]
-            return mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=number, localPosition=[0.0] * 3)), np.zeros(3)
-        p = place(at)
-        node = place(m.body(body).centre) if m.space == "planar" else np.zeros(3)
-        return mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=objects[body], localPosition=(p - node).tolist())), p
+        if body == topology.GROUND:  # a fixed end: its force acts along a fixed direction, so at the origin
+            return mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0] * 3)), np.zeros(3)
+        r = local(body, at)
+        return mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=objects[body], localPosition=r.tolist())), node_at(
+            body
+        ) + r
 
     def connector(bodies: tuple[str, str], at: np.ndarray, direction: np.ndarray, law: Callable) -> tuple[int, float]:
         """A Cartesian connector from the second body's point to the first's with a force law along a direction.
@@ -314,13 +321,10 @@ def build(
     }
     sensors = {}
     for s in m.sensors:
-        b = m.body(s.body)
-        node = place(b.centre) if m.space == "planar" else np.zeros(3)
-        local = place(s.at) - node if b.free else np.zeros(3)
         sensors[s.output] = mbs.AddSensor(
             eii.SensorBody(
                 bodyNumber=objects[s.body],
-                localPosition=local.tolist(),
+                localPosition=local(s.body, s.at).tolist(),
                 outputVariableType=quantity[s.quantity],
                 storeInternal=True,
                 writeToFile=False,
@@ -378,6 +382,13 @@ def three_axis() -> case.Case:
     return case.load("three_axis")
 
 
+def _with_table(c: case.Case, **fields: object) -> case.Case:
+    """The case with some fields of its table body's machine entry replaced (the parameter keys stay)."""
+    raw = {kind: dict(parts) if isinstance(parts, dict) else parts for kind, parts in c.machine.items()}
+    raw["bodies"] = {**raw["bodies"], "table": {**raw["bodies"]["table"], **fields}}
+    return dataclasses.replace(c, machine=raw)
+
+
 def _skewed(c: case.Case) -> case.Case:
     """three_axis with an off-centre mass centre, a full inertia tensor and unequal force heights.
 
@@ -385,20 +396,15 @@ def _skewed(c: case.Case) -> case.Case:
     matrices: the table's centre moves off the origin (the films and sensors stay where they are),
     its inertia gets products of inertia, and the X and Y drive lines sit at different heights.
     """
-    raw = {kind: dict(parts) if isinstance(parts, dict) else parts for kind, parts in c.machine.items()}
-    table = dict(raw["bodies"]["table"])
-    table["centre"] = [
-        "0.1 * geometry.side_pad_half_span",
-        "-0.2 * geometry.side_pad_half_span",
-        "0.05 * table.top_height",
-    ]
-    table["inertia"] = [
-        ["table.ixx", "0.08 * table.izz", "-0.05 * table.izz"],
-        ["0.08 * table.izz", "table.iyy", "0.03 * table.izz"],
-        ["-0.05 * table.izz", "0.03 * table.izz", "table.izz"],
-    ]
-    raw["bodies"] = {**raw["bodies"], "table": table}
-    skew = dataclasses.replace(c, machine=raw)
+    skew = _with_table(
+        c,
+        centre=["0.1 * geometry.side_pad_half_span", "-0.2 * geometry.side_pad_half_span", "0.05 * table.top_height"],
+        inertia=[
+            ["table.ixx", "0.08 * table.izz", "-0.05 * table.izz"],
+            ["0.08 * table.izz", "table.iyy", "0.03 * table.izz"],
+            ["-0.05 * table.izz", "0.03 * table.izz", "table.izz"],
+        ],
+    )
     return skew.with_values({"geometry.x_force_height": 0.015, "geometry.y_force_height": -0.006})
 
 
@@ -412,6 +418,10 @@ def _cases(paper_cases: dict[str, case.Case], three: case.Case) -> dict[str, cas
         "three_axis-symmetric": three.with_values({"geometry.x_force_height": 0.0, "geometry.y_force_height": 0.0}),
         "three_axis-skewed": _skewed(three),
         "afl-offset-base-pad": paper_cases["afl"].with_values({"geometry.base_pad_offset": 0.013}),
+        # the planar table's mass centre off the machine origin (films and sensors stay where they are)
+        "basic-off-centre": _with_table(
+            paper_cases["basic"], centre=["0.3 * geometry.side_pad_half_span", 0, "-0.2 * table.top_height"]
+        ),
         # the housing rocking on its mounts, at the effect's hidden (non-default) stiffness
         "basic-rocking": with_effect(
             paper_cases["basic"], "mount_pitch_compliance", **HIDDEN["mount_pitch_compliance"]
@@ -426,6 +436,7 @@ CASES = (
     "afl",
     "oft",
     "basic-rocking",
+    "basic-off-centre",
     "three_axis",
     "three_axis-symmetric",
     "three_axis-skewed",
@@ -450,7 +461,15 @@ def test_mechanical_eigenfrequencies_match_exudyn(paper_cases, three_axis, name)
 
 
 @pytest.mark.parametrize(
-    "name", ["afl-offset-base-pad", "basic-rocking", "three_axis", "three_axis-skewed", "three_axis-rocking"]
+    "name",
+    [
+        "afl-offset-base-pad",
+        "basic-off-centre",
+        "basic-rocking",
+        "three_axis",
+        "three_axis-skewed",
+        "three_axis-rocking",
+    ],
 )
 def test_linearised_matrices_match_exudyn(paper_cases, three_axis, name):
     # the coupling terms (force heights, pad spans and offsets, mass centre, products of inertia)
