@@ -739,7 +739,7 @@ SYMMETRIC_ZERO = 1e-6
 @pytest.fixture(scope="module")
 def three_axis_skewed_high_drive(three_axis) -> SteadyRun:
     # every channel alive: the off-centre mass centre, products of inertia and unequal force heights
-    # couple the X drive into every sensor and film, each 4-8 % off its linear value
+    # couple the X drive into every sensor and film; the cross-talk channels are 4-8 % off their linear values
     c = _current_mode(_skewed(three_axis))
     plant = model.assemble(c)
     sol, linear = xtalk_periodic(plant, THREE_AXIS_DRIVE)
