@@ -16,7 +16,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import xtalk
-from xtalk import convert, measurement, model, plots
+from xtalk.analysis import synthetic
+from xtalk.io import measurement
+from xtalk.machine import convert, model
+from xtalk.output import plots
 
 OUT = Path(os.environ.get("XTALK_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="xtalk-tutorial-"))
 OUT.mkdir(parents=True, exist_ok=True)
@@ -67,7 +70,7 @@ assert rel < 1e-9
 modes_df = xtalk.mode_table(c)
 print(modes_df[["freq_hz", "damping_ratio", "dominant"]].round(3))
 plant = model.assemble(c)
-pitch = next(m for m in xtalk.modes.modes(plant) if m.dominant == "pitch")
+pitch = next(m for m in xtalk.analysis.modes.modes(plant) if m.dominant == "pitch")
 plots.mode_shape_figure(plant, pitch).savefig(OUT / "pitch_mode.png")
 
 # %% [markdown]
@@ -89,7 +92,7 @@ plots.sweep_figure(result, title="AFL, film thickness").savefig(OUT / "sweep_h0.
 # %%
 truth = afl.with_values({"effects.mount_pitch_compliance.stiffness": 5e6})
 f_meas = 2 * np.pi * np.linspace(10, 400, 400)
-measured = measurement.synthesize(truth, f_meas, noise=0.01, seed=1)
+measured = synthetic.synthesize(truth, f_meas, noise=0.01, seed=1)
 path = measurement.write_csv(measured, OUT / "measured.csv")
 found = xtalk.run_diagnosis(afl, path)  # a path, a Measurement or a target: all accepted
 print(found.named, found.verdict)

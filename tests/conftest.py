@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from xtalk import case, paper
+from xtalk.io import paper
+from xtalk.machine import case
 
 
 @pytest.fixture(scope="session")
@@ -42,7 +43,7 @@ HIDDEN = {
 
 def with_effect(base: case.Case, eid: str, **params: float) -> case.Case:
     """A case with one effect switched on (unnamed parameters at their defaults)."""
-    from xtalk import effects
+    from xtalk.machine import effects
 
     e = effects.LIBRARY[eid]
     return base.with_values({f"effects.{eid}.{n}": params.get(n, p.default) for n, p in e.params.items()})

@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 
 import xtalk
-from xtalk import case, convert, frequency, measurement, model, modes, plots, summary, timedomain
+from xtalk.analysis import frequency, modes, synthetic, timedomain
 from xtalk.errors import InputError
+from xtalk.machine import case, convert, model
+from xtalk.output import plots, summary
 
 #: python-control and xtalk evaluate the same matrices; both are exact solves up to rounding.
 FRD_REL_TOL = 1e-9
@@ -29,9 +31,7 @@ def afl():
 
 
 def test_import_xtalk_is_lazy():
-    code = (
-        "import sys, xtalk; print(sorted(m for m in ('numpy', 'control', 'pandas', 'xtalk.case') if m in sys.modules))"
-    )
+    code = "import sys, xtalk; print(sorted(m for m in ('numpy', 'control', 'pandas', 'xtalk.machine.case') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -42,15 +42,19 @@ def test_entry_points_are_the_documented_functions():
     assert xtalk.frd is frequency.frd
     assert xtalk.mode_table is modes.table
     assert xtalk.check is timedomain.check
-    assert xtalk.run_sweep.__module__ == "xtalk.sweep"
-    assert xtalk.run_diagnosis.__module__ == "xtalk.diagnose"
+    assert xtalk.run_sweep.__module__ == "xtalk.analysis.sweep"
+    assert xtalk.run_diagnosis.__module__ == "xtalk.analysis.diagnose"
     for name in xtalk._ENTRY_POINTS:
         assert f"``xtalk.{name}(" in xtalk.__doc__
-    files = {m.name for m in pkgutil.iter_modules(xtalk.__path__) if not m.name.startswith("_") and m.name != "cases"}
-    assert set(xtalk._MODULES) == files  # a new module cannot be forgotten in the list and the docstring
-    for name in xtalk._MODULES:  # every module is listed and reachable as an attribute
+    top = {m.name for m in pkgutil.iter_modules(xtalk.__path__) if not m.name.startswith("_") and m.name != "cases"}
+    assert top == {*xtalk._LAYERS, "errors"}  # the package root holds the layers and errors, nothing else
+    files = {"errors", "cli"}  # the cli is one entry: its modules are its own parts
+    for layer in xtalk._LAYERS[:-1]:
+        files |= {f"{layer}.{m.name}" for m in pkgutil.iter_modules([f"{xtalk.__path__[0]}/{layer}"])}
+    assert set(xtalk._MODULES.values()) == files  # a new module cannot be forgotten in the list and the docstring
+    for name, path in xtalk._MODULES.items():  # every module is listed and reachable by its short name
         assert f"``{name}``" in xtalk.__doc__
-        assert getattr(xtalk, name).__name__ == f"xtalk.{name}"
+        assert getattr(xtalk, name).__name__ == f"xtalk.{path}"
     with pytest.raises(AttributeError):
         xtalk.no_such_thing  # noqa: B018
 
@@ -146,7 +150,7 @@ def test_with_values_takes_unit_strings_as_in_case_files(afl):
 def test_measurement_to_frd_keeps_values_names_and_units(afl):
     lin = model.linearize(model.assemble(afl))
     omega = 2 * np.pi * np.linspace(10, 300, 50)
-    m = measurement.synthesize(lin, omega, ["a_v_edge/e_h", "a_h_center/e_h", "a_v_edge/e_v"], case_name="afl")
+    m = synthetic.synthesize(lin, omega, ["a_v_edge/e_h", "a_h_center/e_h", "a_v_edge/e_v"], case_name="afl")
     resp = m.to_frd()
     assert resp.output_labels == ["a_h_center", "a_v_edge"] and resp.input_labels == ["e_h", "e_v"]
     assert resp.complex.shape == (2, 2, 50)
@@ -210,7 +214,7 @@ def test_plots_draw_on_given_axes_and_return_the_figure(afl):
 
 
 def test_sweep_takes_one_axis_or_its_text(afl):
-    from xtalk import sweep
+    from xtalk.analysis import sweep
 
     by_text = xtalk.run_sweep(afl, "bearing.h0=40um:50um:3")
     by_axis = xtalk.run_sweep(afl, sweep.parse_axis("bearing.h0=40um:50um:3"))

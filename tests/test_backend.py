@@ -2,7 +2,7 @@
 
 Run in a fresh interpreter whose default backend is not Agg: a matplotlibrc in its own config
 folder says ``backend: svg`` (a non-interactive backend that needs no display), MPLBACKEND is
-unset. Importing xtalk.plots used to call ``matplotlib.use("Agg")``, which this catches.
+unset. Importing xtalk.output.plots used to call ``matplotlib.use("Agg")``, which this catches.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ before = matplotlib.get_backend()
 for name in {modules!r}:
     importlib.import_module("xtalk." + name)
 import matplotlib.pyplot as plt
-from xtalk import plots
+from xtalk.output import plots
 import numpy as np
 fig = plots.paper_figure(np.array([1.0, 2.0]), {{}}, {{}}, "t", 0.02)
 print(before, matplotlib.get_backend())

@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xtalk import budget, case, measurement, paper, validate
+from xtalk.analysis import budget
 from xtalk.cli import main
 from xtalk.errors import InputError
+from xtalk.io import measurement, paper
+from xtalk.machine import case, validate
 
 BASIC = (case.CASES_DIR / "basic.toml").read_text(encoding="utf-8")
 PEAKS = paper.TABLES_FILE.read_text(encoding="utf-8")
@@ -334,7 +336,7 @@ def test_bom_at_the_start_of_a_peak_table_is_accepted(tmp_path):
     path = tmp_path / "bom.csv"
     path.write_bytes(b"\xef\xbb\xbf" + PEAKS.encode("utf-8"))
     assert paper.peak_table(path) == paper.peak_table(paper.TABLES_FILE)
-    from xtalk import diagnose
+    from xtalk.analysis import diagnose
 
     target = diagnose.load_target(path, "actual table")
     assert target.kind == "peaks" and len(target.channels) == 2
@@ -349,7 +351,7 @@ def test_a_plausible_frf_is_read(tmp_path):
 
 
 def test_ctrl_c_exits_130_without_traceback(capsys, monkeypatch):
-    from xtalk import summary
+    from xtalk.output import summary
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -361,7 +363,7 @@ def test_ctrl_c_exits_130_without_traceback(capsys, monkeypatch):
 
 
 def test_ctrl_c_while_a_sweep_draws_its_figures_keeps_the_chunks(capsys, monkeypatch, tmp_path):
-    from xtalk import plots
+    from xtalk.output import plots
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -374,7 +376,7 @@ def test_ctrl_c_while_a_sweep_draws_its_figures_keeps_the_chunks(capsys, monkeyp
 
 
 def test_memory_error_is_a_clean_exit_naming_the_size_options(capsys, monkeypatch):
-    from xtalk import summary
+    from xtalk.output import summary
 
     def exhausted(*args, **kwargs):
         raise MemoryError
@@ -405,7 +407,7 @@ def test_memory_estimate_states_the_size_and_the_available_memory(monkeypatch):
 
 
 def test_the_non_finite_culprit_is_the_key_that_matters_not_the_most_extreme():
-    from xtalk import validate
+    from xtalk.machine import validate
 
     basic = case.load("basic")
     # table.mass is 250 decades off but harmless (the balance weight keeps the mass finite);

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xtalk import case
 from xtalk.cli import main
+from xtalk.machine import case
 
 BASIC = case.CASES_DIR / "basic.toml"
 
@@ -209,7 +209,7 @@ def test_symmetric_table_reports_structural_zeros(capsys, tmp_path):
 
 
 def test_figures_draw_no_rounding_noise_for_zero_channels(paper_cases):
-    from xtalk import plots, summary
+    from xtalk.output import plots, summary
 
     c = paper_cases["afl"].with_values({"geometry.force_height": -0.005})
     _, arrays = summary.crosstalk_summary(c)

@@ -11,10 +11,11 @@ import json
 import numpy as np
 import pytest
 
-from xtalk import diagnose, paper
+from xtalk.analysis import diagnose
+from xtalk.analysis.synthetic import synthesize
 from xtalk.cli import main
-from xtalk.measurement import synthesize
-from xtalk.model import assemble, linearize
+from xtalk.io import paper
+from xtalk.machine.model import assemble, linearize
 
 from .conftest import HIDDEN, with_effect
 

@@ -14,12 +14,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from xtalk import candidates as cand
-from xtalk import case, diagnose, fitting, measurement, paper, plots
+from xtalk.analysis import candidates as cand
+from xtalk.analysis import diagnose, fitting, synthetic
+from xtalk.analysis.synthetic import synthesize
 from xtalk.cli import main
 from xtalk.errors import InputError
-from xtalk.measurement import synthesize
-from xtalk.model import assemble, linearize
+from xtalk.io import measurement, paper
+from xtalk.machine import case
+from xtalk.machine.model import assemble, linearize
+from xtalk.output import plots
 
 SEED = 20261214
 NOISE = 0.01
@@ -194,7 +197,7 @@ def test_h1_variance_weights_from_coherence_and_averages(basic, tmp_path):
 
 
 def test_a_peak_table_noise_is_an_assumption(basic):
-    from xtalk import paper
+    from xtalk.io import paper
 
     t = diagnose.as_target([r for r in paper.peak_table() if r.row == "actual table"])
     assert t.noise_assumed and t.noise_source.startswith("assumed")
@@ -301,13 +304,13 @@ def test_cli_candidates_parameters(basic, tmp_path, capsys):
 
 
 def fx_ids():
-    from xtalk import effects
+    from xtalk.machine import effects
 
     return set(effects.LIBRARY)
 
 
 def test_a_step_that_does_not_lower_the_held_out_gap_is_a_stand_in():
-    from xtalk.verdict import is_stand_in
+    from xtalk.analysis.verdict import is_stand_in
 
     # a genuine step: the held-out prediction follows the full fit (gaps in dB)
     assert is_stand_in(before=3.0, held=0.09, full=0.08, noise_gap=0.08) is False
@@ -360,7 +363,7 @@ def test_noise_options_with_a_peak_table_are_refused(tmp_path, capsys, extra, ne
 
 def test_frf_options_that_would_be_ignored_are_refused(tmp_path, capsys, basic):
     path = tmp_path / "m.csv"
-    measurement.write_csv(measurement.synthesize(basic, 2 * np.pi * np.linspace(20, 150, 60), noise=0.01, seed=2), path)
+    measurement.write_csv(synthetic.synthesize(basic, 2 * np.pi * np.linspace(20, 150, 60), noise=0.01, seed=2), path)
     for extra, needle in (
         (["--row", "lab"], "is a measured FRF, not a peak table"),
         (["--averages", "8"], "needs the coherence of each point"),
@@ -380,7 +383,7 @@ def test_rows_given_from_python_pick_the_measurement_row_like_a_file():
 def test_no_hold_out_possible_is_consistent_not_a_false_bound(basic):
     # one channel on 12 points: nothing to hold out; the right key, recovered, must not be called a stand-in
     hidden = basic.with_values({"table.inertia": 5.9})
-    m = measurement.synthesize(
+    m = synthetic.synthesize(
         hidden, 2 * np.pi * np.linspace(60, 120, 12), channels=[("a_v_edge", "e_h")], noise=0.01, seed=1
     )
     d = diagnose.diagnose(basic, m, noise=0.01)

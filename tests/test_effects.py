@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from xtalk import case, effects
+from xtalk.analysis.frequency import frf, grid
 from xtalk.cli import main
-from xtalk.frequency import frf, grid
-from xtalk.model import assemble, jacobian_fd, linearize, rhs
+from xtalk.machine import case, effects
+from xtalk.machine.model import assemble, jacobian_fd, linearize, rhs
 
 from .conftest import HIDDEN
 from .conftest import with_effect as _on
@@ -101,7 +101,7 @@ def test_bad_effect_entries(tmp_path, capsys, text, needle):
 
 def test_preload_unequal_gaps_and_stiffer_base(paper_cases):
     """Eq. (2) is convex in the gap: a preloaded pair's tangent k(h0-d)+k(h0+d) differs from 2k(h0)."""
-    from xtalk import bearing
+    from xtalk.machine import bearing
 
     plant = assemble(_on(paper_cases["basic"], "gravity_preload", load=2000.0))
     base = {c.name: c for c in plant.films}
@@ -121,8 +121,8 @@ def test_preload_unequal_gaps_and_stiffer_base(paper_cases):
 def test_squeeze_film_matches_a_numerical_reynolds_solution(paper_cases):
     """Radial Reynolds equation on the land, solved by finite differences, recess at uniform
     pressure draining through the capillary (flow K_C p_r / mu): force per closing velocity."""
-    from xtalk import bearing
-    from xtalk.model import pad
+    from xtalk.machine import bearing
+    from xtalk.machine.model import pad
 
     p = pad(paper_cases["basic"])
     mu, h = 0.03, 45e-6

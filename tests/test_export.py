@@ -7,10 +7,11 @@ import pytest
 import scipy.io
 import scipy.signal
 
-from xtalk import case, export
+from xtalk.analysis.frequency import frf, grid
 from xtalk.cli import main
-from xtalk.frequency import frf, grid
-from xtalk.model import Linear, assemble, linearize
+from xtalk.machine import case
+from xtalk.machine.model import Linear, assemble, linearize
+from xtalk.output import export
 
 #: Round trip of an exported model or FRF: max |H_loaded - H_xtalk| over a channel, relative to
 #: that channel's largest |H_xtalk| (float64 matrices and 17-digit CSV round-trip exactly; the
@@ -91,7 +92,7 @@ def _read_pandas(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
 
 
 def _read_xtalk(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    from xtalk import measurement
+    from xtalk.io import measurement
 
     m = measurement.load(path)
     return m.freq_hz, {n: m.response[:, k] for k, n in enumerate(m.names)}

@@ -5,7 +5,7 @@ Exudyn. The machine is rebuilt from the case *values* (masses, inertia, pad poin
 springs, driver), not from xtalk's assembled matrices: Exudyn's own planar rigid body for the
 table (exact rotations), guided 1-D masses for the armatures, the four opposed film pairs as
 user-defined Cartesian connectors between the exact pad points with the full Eq. (2) law
-W(h0 + d) - W(h0 - d) (the law itself comes from :func:`xtalk.bearing.load`, which
+W(h0 + d) - W(h0 - d) (the law itself comes from :func:`xtalk.machine.bearing.load`, which
 tests/test_oracle.py checks against sympy), the suspension and the mounts as coordinate
 spring-dampers to ground. Paper z is Exudyn's y, the pitch is the rotation about Exudyn's z.
 
@@ -39,7 +39,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from xtalk import bearing, case, frequency, model, timedomain
+from xtalk.analysis import frequency, timedomain
+from xtalk.machine import bearing, case, model
 
 #: Undamped mechanical eigenfrequencies and linearised matrices, Exudyn vs xtalk. Issue 10 §3 a asks
 #: 0.1 %; they agree to 3e-10 (Exudyn differentiates the film user functions numerically), and

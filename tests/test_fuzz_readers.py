@@ -14,8 +14,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from xtalk import case, measurement, paper, validate
 from xtalk.errors import InputError
+from xtalk.io import measurement, paper
+from xtalk.machine import case, validate
 
 BASIC = (case.CASES_DIR / "basic.toml").read_bytes()
 PEAKS = paper.TABLES_FILE.read_bytes()

@@ -1,4 +1,7 @@
-"""Imports flow one way: case -> model -> analyses -> plots -> report -> cli."""
+"""Imports flow one way, lowest layer first: errors < machine < io < analysis < output < cli.
+
+A module may import from its own layer or a lower one, never a higher one; only the cli prints.
+"""
 
 from __future__ import annotations
 
@@ -8,31 +11,83 @@ from pathlib import Path
 import xtalk
 
 PKG = Path(xtalk.__file__).parent
-PRESENTATION = {"plots", "report", "cli"}
+#: Rank of each layer; the package root (``xtalk/__init__.py``, ``__main__.py``) is outside the order.
+LAYERS = {"errors": 0, "machine": 1, "io": 2, "analysis": 3, "output": 4, "cli": 5}
 
 
-def _imports(path: Path) -> set[str]:
-    names = set()
+def _module(path: Path, root: Path = PKG) -> tuple[str, ...]:
+    """Dotted name of ``path`` inside the package, e.g. ("analysis", "sweep")."""
+    parts = path.relative_to(root).with_suffix("").parts
+    return parts[:-1] if parts[-1] == "__init__" else parts
+
+
+def _imported(path: Path, root: Path = PKG) -> set[tuple[str, ...]]:
+    """Every xtalk name ``path`` imports, as (layer, ...) (relative imports resolved, imports inside functions too)."""
+    mod = _module(path, root)
+    pkg = mod if path.name == "__init__.py" else mod[:-1]
+    out = set()
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.level >= 1:
-            if node.module:
-                names.add(node.module.split(".")[0])
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                assert node.level - 1 <= len(pkg), f"{path}: relative import above the package"
+                base = pkg[: len(pkg) - (node.level - 1)]
+            elif (node.module or "").split(".")[0] == "xtalk":
+                base = ()
+                node.module = ".".join(node.module.split(".")[1:]) or None
             else:
-                names.update(a.name for a in node.names)
-    return names
+                continue
+            target = (*base, *(node.module.split(".") if node.module else ()))
+            out.update((*target, a.name) for a in node.names)
+        elif isinstance(node, ast.Import):
+            out.update(tuple(a.name.split(".")[1:]) for a in node.names if a.name.split(".")[0] == "xtalk")
+    return {t for t in out if t}
 
 
-def test_analyses_do_not_import_presentation():
-    for path in PKG.glob("*.py"):
-        if path.stem in PRESENTATION | {"__main__"}:
+def _rank(mod: tuple[str, ...]) -> int | None:
+    return LAYERS.get(mod[0]) if mod else None
+
+
+def _modules() -> list[Path]:
+    return sorted(p for p in PKG.rglob("*.py") if "cases" not in p.relative_to(PKG).parts)
+
+
+def test_every_module_is_in_a_layer():
+    for path in _modules():
+        mod = _module(path)
+        if mod in {(), ("__main__",)}:
             continue
-        assert not (_imports(path) & PRESENTATION), path.name
+        assert _rank(mod) is not None, f"{path.relative_to(PKG)} is in no layer of {list(LAYERS)}"
+
+
+def test_imports_flow_one_way():
+    checked = 0
+    for path in _modules():
+        own = _rank(_module(path))
+        if own is None:  # the package root may reach everything (lazy entry points, __main__)
+            continue
+        for target in _imported(path):
+            other = _rank(target)
+            if other is not None:
+                assert other <= own, f"{path.relative_to(PKG)} imports {'.'.join(target)}, a higher layer"
+                checked += 1
+    assert checked > 100  # the walk saw the package's imports, not an empty set
+
+
+def test_the_walk_resolves_relative_and_absolute_imports(tmp_path):
+    fake = tmp_path / "xtalk"
+    (fake / "io").mkdir(parents=True)
+    bad = fake / "io" / "bad.py"
+    bad.write_text(
+        "from ..analysis import frequency\nfrom . import measurement\ndef f():\n    from xtalk.output.plots import x\n"
+    )
+    assert _imported(bad, fake) == {("analysis", "frequency"), ("io", "measurement"), ("output", "plots", "x")}
+    assert max(_rank(t) for t in _imported(bad, fake)) > _rank(_module(bad, fake))  # what the rule rejects
 
 
 def test_no_print_outside_cli():
-    for path in PKG.glob("*.py"):
-        if path.stem == "cli":
+    for path in _modules():
+        if _module(path)[:1] == ("cli",):
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "print":
-                raise AssertionError(f"print() in {path.name}:{node.lineno}")
+                raise AssertionError(f"print() in {path.relative_to(PKG)}:{node.lineno}")

@@ -64,7 +64,11 @@ def _run(bin_dir: Path, cwd: Path, *args: str, env: dict | None = None) -> subpr
 
 def test_the_installed_package_is_not_the_checkout(installed, tmp_path):
     out = subprocess.run(
-        [str(installed / "python"), "-c", "import xtalk, xtalk.case as c; print(xtalk.__file__); print(c.CASES_DIR)"],
+        [
+            str(installed / "python"),
+            "-c",
+            "import xtalk, xtalk.machine.case as c; print(xtalk.__file__); print(c.CASES_DIR)",
+        ],
         cwd=tmp_path,
         capture_output=True,
         text=True,

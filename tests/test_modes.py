@@ -6,7 +6,8 @@ import control
 import numpy as np
 import pytest
 
-from xtalk import case, model, modes
+from xtalk.analysis import modes
+from xtalk.machine import case, model
 
 #: Closed-form pole and shape of a small system: only rounding of a 2x2 or 6x6 eigenproblem.
 HAND_REL_TOL = 1e-9

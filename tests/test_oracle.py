@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from xtalk import bearing
-from xtalk.model import assemble, linearize, matrices
+from xtalk.machine import bearing
+from xtalk.machine.model import assemble, linearize, matrices
 
 #: Relative agreement required of independently derived matrices [1].
 ORACLE_RTOL = 1e-9
@@ -122,7 +122,7 @@ def test_pair_force_is_odd_and_tangent(paper_cases):
 
 
 def test_linear_model_matches_finite_difference_jacobian(paper_cases):
-    from xtalk.model import jacobian_fd
+    from xtalk.machine.model import jacobian_fd
 
     for c in paper_cases.values():
         plant = assemble(c)

@@ -16,8 +16,9 @@ import pypdf
 import pytest
 from PIL import Image
 
-from xtalk import case, report, summary
 from xtalk.cli import main
+from xtalk.machine import case
+from xtalk.output import report, summary
 
 IN_CI = os.environ.get("CI", "").lower() == "true"
 
@@ -239,7 +240,7 @@ def test_validity_and_diagnosis_sections(built):
         assert round(p["freq_hz"], 1) in shown
         assert round(p["freq_hz"] * (1 + report.VALIDITY_FLANK), 1) in shown
     # at the paper's drive (level 1) the linearisation holds to 1 % away from resonance, so the
-    # 1 % level is above 1 at 30 Hz (an honest number from xtalk.timedomain, not a placeholder)
+    # 1 % level is above 1 at 30 Hz (an honest number from xtalk.analysis.timedomain, not a placeholder)
     assert table.rows[0][1].startswith(">") or float(table.rows[0][1]) > 1.0
     diag = sections["Diagnosis against a measurement"]
     assert not diag.available and diag.needs == "--measured FILE"
@@ -433,7 +434,7 @@ PAGE_WIDTH_IN = 180 / 25.4
 
 
 def test_report_figures_are_readable_at_page_size(paper_cases):
-    from xtalk import plots
+    from xtalk.output import plots
 
     figures = []
     for c in paper_cases.values():

@@ -7,8 +7,10 @@ import sys
 
 import pytest
 
-from xtalk import __version__, case, paper
+from xtalk import __version__
 from xtalk.cli import main
+from xtalk.io import paper
+from xtalk.machine import case
 
 
 def _case_file(folder, name, title, h0_um):
@@ -139,7 +141,7 @@ def test_version_option(capsys):
 
 
 def test_values_an_effect_derives_are_not_listed_as_overrides():
-    from xtalk import model
+    from xtalk.machine import model
 
     c = case.load("basic").with_values({"effects.oil_film_thickness.h0": 55e-6})
     plant = model.assemble(c)  # the effect sets bearing.h0 on the plant's case

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from xtalk import case, model
+from xtalk.machine import case, model
 
 #: Closed-form values from the same floating-point inputs: only rounding differs.
 HAND_REL_TOL = 1e-12

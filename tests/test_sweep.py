@@ -8,9 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from xtalk import case, frequency, model, summary, sweep
+from xtalk.analysis import frequency, sweep
 from xtalk.cli import main
 from xtalk.errors import InputError
+from xtalk.machine import case, model
+from xtalk.output import summary
 
 #: A refined peak sits on a flat top: |H| changes by ~(df/bandwidth)^2, so eps-level differences
 #: between the modal and the solve evaluation move the golden-section optimum by ~1e-6 Hz. The
@@ -286,7 +288,7 @@ def test_cli_studies_write_tables_and_figures(tmp_path, capsys):
 
 
 def test_one_and_three_axis_studies_draw():
-    from xtalk import plots
+    from xtalk.output import plots
 
     base = case.load("basic").with_values({"analysis.points": 200})
     for texts in (

@@ -9,10 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from xtalk import bearing, frequency, model
-from xtalk import timedomain as td
+from xtalk.analysis import frequency
+from xtalk.analysis import timedomain as td
 from xtalk.cli import main
 from xtalk.errors import InputError
+from xtalk.machine import bearing, model
 
 CASES = ("basic", "afl", "oft")
 #: The time-domain machinery (collocation, integrator, projection) must reproduce the analytic FRF to 0.1 %.

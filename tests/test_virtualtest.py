@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from xtalk import diagnose, integrator, measurement, virtualtest
+from xtalk.analysis import diagnose, integrator, virtualtest
+from xtalk.analysis.frequency import frf
 from xtalk.cli import main
 from xtalk.errors import InputError
-from xtalk.frequency import frf
-from xtalk.model import assemble, linearize, rhs
+from xtalk.io import measurement
+from xtalk.machine.model import assemble, linearize, rhs
 
 #: The small test set-up: averages, resolution [Hz], band top [Hz].
 AVERAGES, RESOLUTION_HZ, FMAX_HZ = 16, 0.5, 120.0

@@ -25,42 +25,56 @@ Entry points (imported on first use, so ``import xtalk`` stays fast):
 (:mod:`xtalk.convert`); anything else is a ``TypeError`` naming the accepted types.
 
 Why ``mode_table``, ``run_diagnosis`` and ``run_sweep`` rather than ``modes``, ``diagnose`` and
-``sweep``: those are module names. Python sets ``xtalk.sweep`` to the submodule as soon as
-anything imports ``xtalk.sweep``, so a function of that name would silently turn into a module
-depending on import order. The entry points therefore never share a submodule's name, and every
-submodule stays reachable as ``xtalk.<module>`` (imported on first access) or ``from xtalk import
-<module>``.
+``sweep``: those are module names, and every module stays reachable by its short name as
+``xtalk.<module>`` (below), so an entry point of the same name would shadow a module.
 
-Modules, in the one direction imports flow (``tests/test_imports.py``):
+Subpackages, in the one direction imports flow (lowest first; ``tests/test_imports.py``); a module
+imports only from its own layer or a lower one:
 
 - ``errors``: the one exception type for bad input, ``InputError``.
-- ``effects``: the library of candidate physical effects a case can switch on.
-- ``case``: load, inherit and validate case files; the case search path; ``Case.with_values``.
-- ``bearing``: Eq. (2) film load, stiffness, squeeze damping.
-- ``model``: assembly, nonlinear right-hand side, linearisation.
-- ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
-- ``validate``: a case whose values make the model non-finite, with the keys responsible.
-- ``budget``: memory and time estimates that refuse what would not fit (``--force-large``).
-- ``frequency``: FRF, ``control.FrequencyResponseData``, peaks, cross-talk.
-- ``modes``: eigenmodes, damping, energy shares, mode table.
-- ``paper``: the paper's published tables.
-- ``measurement``: measured FRFs (CSV, UFF 58), synthetic measurements, ``Measurement.to_frd``.
-- ``calibrate``: fit the free parameters to the paper's model rows.
-- ``summary``: the ``--json`` contracts of the analyses.
-- ``timedomain``: the nonlinear check (periodic steady states, Floquet stability).
-- ``integrator``: fixed-step exponential integrator of the nonlinear model (many records at once).
-- ``virtualtest``: a virtual random-vibration test: H1 and coherence by Welch averaging.
-- ``discrepancy``: the measurement as a diagnosis target, its noise, the one gap measure.
-- ``candidates``: what may explain a gap: library effects and the case's assumed values.
-- ``fitting``: fit candidates, rank them by BIC, hold-out folds.
-- ``verdict``: stand-ins, plausibility and the verdict of a diagnosis.
-- ``diagnosis_output``: the diagnosis JSON, the updated case file and the overlay data.
-- ``diagnose``: compare with a measurement, name, fit and validate what explains it.
-- ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
-- ``sweep``: batched parameter maps, design optimum, tolerance Monte Carlo.
-- ``plots``: figures (optional ``ax``, return the figure, never change the backend).
-- ``report``: HTML and PDF reports.
-- ``cli``: the ``xtalk`` command (the only module that prints).
+- ``machine``: the machine description and its physics.
+
+  - ``effects``: the library of candidate physical effects a case can switch on.
+  - ``case``: load, inherit and validate case files; the case search path; ``Case.with_values``.
+  - ``bearing``: Eq. (2) film load, stiffness, squeeze damping.
+  - ``model``: assembly, nonlinear right-hand side, linearisation.
+  - ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
+  - ``validate``: a case whose values make the model non-finite, with the keys responsible.
+
+- ``io``: files in and out (readers and writers only).
+
+  - ``measurement``: measured FRFs (CSV, UFF 58), ``Measurement.to_frd``.
+  - ``paper``: the paper's published tables.
+
+- ``analysis``: what is computed from a model (data in, frozen dataclasses out).
+
+  - ``budget``: memory and time estimates that refuse what would not fit (``--force-large``).
+  - ``frequency``: FRF, ``control.FrequencyResponseData``, peaks, cross-talk.
+  - ``modes``: eigenmodes, damping, energy shares, mode table.
+  - ``synthetic``: the model's FRF as a measurement (synthetic measurements).
+  - ``calibrate``: fit the free parameters to the paper's model rows.
+  - ``timedomain``: the nonlinear check (periodic steady states, Floquet stability).
+  - ``integrator``: fixed-step exponential integrator of the nonlinear model (many records at once).
+  - ``virtualtest``: a virtual random-vibration test: H1 and coherence by Welch averaging.
+  - ``discrepancy``: the measurement as a diagnosis target, its noise, the one gap measure.
+  - ``candidates``: what may explain a gap: library effects and the case's assumed values.
+  - ``fitting``: fit candidates, rank them by BIC, hold-out folds.
+  - ``verdict``: stand-ins, plausibility and the verdict of a diagnosis.
+  - ``diagnosis_output``: the diagnosis JSON, the updated case file and the overlay data.
+  - ``diagnose``: compare with a measurement, name, fit and validate what explains it.
+  - ``sweep``: batched parameter maps, design optimum.
+
+- ``output``: what people look at or take away.
+
+  - ``summary``: the ``--json`` contracts of the analyses.
+  - ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
+  - ``plots``: figures (optional ``ax``, return the figure, never change the backend).
+  - ``report``: HTML and PDF reports.
+
+- ``cli``: the ``xtalk`` command (the only package that prints).
+
+Every module is also reachable by its short name, ``xtalk.<module>`` (``xtalk.case`` is
+``xtalk.machine.case``), imported on first access.
 """
 
 from __future__ import annotations
@@ -80,36 +94,41 @@ _ENTRY_POINTS: dict[str, tuple[str, str]] = {
     "run_sweep": ("sweep", "run_sweep"),
 }
 
-_MODULES = (
-    "bearing",
-    "budget",
-    "calibrate",
-    "candidates",
-    "case",
-    "cli",
-    "convert",
-    "diagnose",
-    "diagnosis_output",
-    "discrepancy",
-    "effects",
-    "errors",
-    "export",
-    "fitting",
-    "frequency",
-    "integrator",
-    "measurement",
-    "model",
-    "modes",
-    "paper",
-    "plots",
-    "report",
-    "summary",
-    "sweep",
-    "timedomain",
-    "validate",
-    "verdict",
-    "virtualtest",
-)
+#: Subpackages, lowest layer first (``tests/test_imports.py`` holds the same order).
+_LAYERS = ("machine", "io", "analysis", "output", "cli")
+
+#: Short name -> module under the package; ``xtalk.<short name>`` imports it on first access.
+_MODULES: dict[str, str] = {
+    "errors": "errors",
+    "bearing": "machine.bearing",
+    "case": "machine.case",
+    "convert": "machine.convert",
+    "effects": "machine.effects",
+    "model": "machine.model",
+    "validate": "machine.validate",
+    "measurement": "io.measurement",
+    "paper": "io.paper",
+    "budget": "analysis.budget",
+    "calibrate": "analysis.calibrate",
+    "candidates": "analysis.candidates",
+    "diagnose": "analysis.diagnose",
+    "diagnosis_output": "analysis.diagnosis_output",
+    "discrepancy": "analysis.discrepancy",
+    "fitting": "analysis.fitting",
+    "frequency": "analysis.frequency",
+    "integrator": "analysis.integrator",
+    "modes": "analysis.modes",
+    "sweep": "analysis.sweep",
+    "synthetic": "analysis.synthetic",
+    "timedomain": "analysis.timedomain",
+    "verdict": "analysis.verdict",
+    "virtualtest": "analysis.virtualtest",
+    "export": "output.export",
+    "plots": "output.plots",
+    "report": "output.report",
+    "summary": "output.summary",
+    "cli": "cli",
+}
 
 __all__ = ["__version__", *_ENTRY_POINTS]
 
@@ -117,11 +136,11 @@ __all__ = ["__version__", *_ENTRY_POINTS]
 def __getattr__(name: str) -> object:
     if name in _ENTRY_POINTS:
         module, attr = _ENTRY_POINTS[name]
-        value = getattr(importlib.import_module(f".{module}", __name__), attr)
+        value = getattr(importlib.import_module(f".{_MODULES[module]}", __name__), attr)
         globals()[name] = value  # later look-ups skip this function
         return value
     if name in _MODULES:
-        return importlib.import_module(f".{name}", __name__)
+        return importlib.import_module(f".{_MODULES[name]}", __name__)
     raise AttributeError(f"module 'xtalk' has no attribute {name!r}")
 
 

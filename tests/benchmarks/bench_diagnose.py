@@ -14,9 +14,10 @@ import numpy as np
 
 
 def main() -> None:
-    from xtalk import case, diagnose, effects
-    from xtalk.measurement import synthesize
-    from xtalk.model import assemble, linearize
+    from xtalk.analysis import diagnose
+    from xtalk.analysis.synthetic import synthesize
+    from xtalk.machine import case, effects
+    from xtalk.machine.model import assemble, linearize
 
     basic = case.load("basic")
     omega = 2 * np.pi * np.linspace(5.0, 200.0, 1000)

@@ -29,7 +29,7 @@ import numpy as np
 
 
 def h0_force_height(n_points: int):
-    from xtalk import sweep
+    from xtalk.analysis import sweep
 
     side = round(np.sqrt(n_points))
     return [
@@ -40,7 +40,7 @@ def h0_force_height(n_points: int):
 
 def batched_frf(base, names, points, omega, chans) -> tuple[np.ndarray, float, float]:
     """The batched path (sweep.frf_study: build and FRF micro-batch by micro-batch); (H, total s, build-only s)."""
-    from xtalk import sweep
+    from xtalk.analysis import sweep
 
     t0 = time.perf_counter()
     h = sweep.frf_study(base, names, points, chans, omega)
@@ -55,7 +55,7 @@ def control_loop(base, names, points, omega, chans) -> tuple[np.ndarray, float]:
     """The baseline: per point a Case, Plant, Linear, control.ss and control.frequency_response."""
     import control
 
-    from xtalk import model
+    from xtalk.machine import model
 
     out = np.empty((points.shape[0], omega.size, len(chans)), complex)
     t0 = time.perf_counter()
@@ -70,7 +70,8 @@ def control_loop(base, names, points, omega, chans) -> tuple[np.ndarray, float]:
 
 
 def part1(n_points: int, n_freq: int, subset: int, dask: bool) -> None:
-    from xtalk import case, sweep
+    from xtalk.analysis import sweep
+    from xtalk.machine import case
 
     base = case.load("basic").with_values({"analysis.points": n_freq})
     axes = h0_force_height(n_points)
@@ -133,7 +134,8 @@ def part1(n_points: int, n_freq: int, subset: int, dask: bool) -> None:
 
 
 def part2() -> None:
-    from xtalk import case, model, sweep
+    from xtalk.analysis import sweep
+    from xtalk.machine import case, model
 
     basic = case.load("basic")
 
@@ -176,7 +178,8 @@ def peak_rss_mib() -> float:
 
 
 def mc_child(samples: int, n_freq: int) -> None:
-    from xtalk import case, sweep
+    from xtalk.analysis import sweep
+    from xtalk.machine import case
 
     base = case.load("basic").with_values({"analysis.points": n_freq})
     dists = [

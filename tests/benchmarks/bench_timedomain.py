@@ -31,7 +31,7 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
 
 def baseline(plant, omega: float, drive_V: float, max_seconds: float = 30.0):
     """Plain solve_ivp (RK45) from rest, one period at a time, until the steady-state criterion holds."""
-    from xtalk import model
+    from xtalk.machine import model
 
     nx = len(plant.states)
     e_amp = np.array([drive_V, 0.0])
@@ -66,10 +66,10 @@ def baseline(plant, omega: float, drive_V: float, max_seconds: float = 30.0):
 
 
 def main() -> None:
-    from xtalk import case, model
-    from xtalk import timedomain as td
+    from xtalk.analysis import timedomain as td
+    from xtalk.machine import case, model
 
-    print("one (frequency, level) steady-state point, nonlinear model (xtalk.model.rhs)")
+    print("one (frequency, level) steady-state point, nonlinear model (xtalk.machine.model.rhs)")
     print(
         f"{'case':<6} {'f [Hz]':>7} {'level':>5} {'xtalk':>9} {'method':<14} {'solve_ivp':>10} {'periods':>7} "
         f"{'ratio':>7} {'|dY1|/|Y1|':>11}"

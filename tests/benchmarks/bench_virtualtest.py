@@ -22,7 +22,8 @@ SEGMENT = 0.25
 
 
 def main() -> None:
-    from xtalk import case, integrator, model, virtualtest
+    from xtalk.analysis import integrator, virtualtest
+    from xtalk.machine import case, model
 
     c = case.load("basic")
     plant = model.assemble(c)

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from xtalk import case, frequency, model
-from xtalk.summary import bode
+from xtalk.analysis import frequency
+from xtalk.machine import case, model
+from xtalk.output.summary import bode
 
 HIDDEN = {
     "oil_film_thickness": {"h0": 55e-6},

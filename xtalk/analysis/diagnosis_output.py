@@ -1,7 +1,7 @@
 """What a diagnosis shows: the JSON contract, the updated case file, the overlay data.
 
-Pure data out of a :class:`xtalk.diagnose.Diagnosis`; the figure itself is drawn by
-:func:`xtalk.plots.diagnosis_figure`.
+Pure data out of a :class:`xtalk.analysis.diagnose.Diagnosis`; the figure itself is drawn by
+:func:`xtalk.output.plots.diagnosis_figure`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .case import CASES_DIR
+from ..machine.case import CASES_DIR
 from .discrepancy import gap_hz, model_response
 from .fitting import folds
 

@@ -3,7 +3,7 @@
 Three formats, each written atomically (temporary file in the target folder, then rename):
 
 ``mat``
-    The linear model ``x' = A x + B e``, ``y = C x + D e`` exactly as :func:`xtalk.model.linearize`
+    The linear model ``x' = A x + B e``, ``y = C x + D e`` exactly as :func:`xtalk.machine.model.linearize`
     gives it, for MATLAB users (``scipy.io.savemat``, MATLAB 5 format): matrices ``A``, ``B``, ``C``,
     ``D`` and cell arrays ``state_names``, ``state_units``, ``input_names``, ``input_units``,
     ``output_names``, ``output_units``, plus ``case`` and ``xtalk_version``. In MATLAB:
@@ -31,10 +31,10 @@ Three formats, each written atomically (temporary file in the target folder, the
 ``csv``
     The FRF of the linear model on the case's analysis band (``analysis.fmin`` .. ``analysis.fmax``,
     ``analysis.points``) for every output and input, in the one CSV layout of xtalk, the layout of
-    measured FRFs (:mod:`xtalk.measurement`, the same writer as ``xtalk frf --csv``): ``# units:``
+    measured FRFs (:mod:`xtalk.io.measurement`, the same writer as ``xtalk frf --csv``): ``# units:``
     (one unit per channel) and ``# source:`` comment lines, a header ``freq_hz,<output>/<input>:re,
     <output>/<input>:im,...``, one row per frequency with 17 significant digits (re/im round-trip
-    exactly). ``xtalk.measurement.load`` and ``pandas.read_csv(path, comment="#")`` read it back.
+    exactly). ``xtalk.io.measurement.load`` and ``pandas.read_csv(path, comment="#")`` read it back.
 """
 
 from __future__ import annotations
@@ -46,13 +46,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .case import Case
-from .errors import InputError
-from .frequency import frf, grid
-from .measurement import Measurement, unit_for
-from .measurement import write_csv as write_measurement_csv
-from .model import DOF_UNITS, DOFS, Linear, assemble, linearize
+from .. import __version__
+from ..analysis.frequency import frf, grid
+from ..errors import InputError
+from ..io.measurement import Measurement, unit_for
+from ..io.measurement import write_csv as write_measurement_csv
+from ..machine.case import Case
+from ..machine.model import DOF_UNITS, DOFS, Linear, assemble, linearize
 
 __all__ = [
     "FORMATS",
@@ -279,7 +279,7 @@ def frf_measurement(lin: Linear, omega: np.ndarray, case_name: str = "") -> Meas
 
 
 def write_csv(lin: Linear, omega: np.ndarray, path: Path, case_name: str = "") -> Path:
-    """Write the FRF as CSV in the layout of measured FRFs (:func:`xtalk.measurement.write_csv`).
+    """Write the FRF as CSV in the layout of measured FRFs (:func:`xtalk.io.measurement.write_csv`).
 
     Parameters
     ----------

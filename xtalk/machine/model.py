@@ -21,9 +21,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import InputError
 from . import bearing
 from .case import Case
-from .errors import InputError
 
 if TYPE_CHECKING:  # control is slow to import; only statespace() needs it
     import control

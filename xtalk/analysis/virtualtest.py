@@ -2,7 +2,7 @@
 
 Synthetic FRFs straight from the linear model are too kind to a diagnosis: no leakage, no
 averaging error, no film nonlinearity. This module runs the test a data-acquisition system runs
-on a real table, on the **nonlinear** model (:func:`xtalk.model.rhs_many`: every film with its full
+on a real table, on the **nonlinear** model (:func:`xtalk.machine.model.rhs_many`: every film with its full
 Eq. (2) load, both coil circuits, the same bodies and damping):
 
 **Drive.** Each input in turn (``e_h``, then ``e_v``, as the channels ask) gets Gaussian random
@@ -14,17 +14,17 @@ is thus an **RMS** multiple of the paper's sine amplitude e_d: level 1 has the R
 amplitude sqrt(2) e_d, but spread over the whole band, so near a resonance it is far gentler than
 the sine of ``xtalk check`` at the same level (and its Gaussian peaks reach 3-4 x the RMS).
 
-**Integration** (:mod:`xtalk.integrator`): an exponential integrator (ETD2) on the fixed sample
+**Integration** (:mod:`xtalk.analysis.integrator`): an exponential integrator (ETD2) on the fixed sample
 grid, exact for the linear part and second order for the film nonlinearity, every record started
 in the linear periodic steady state; the sample rate is at least :data:`BAND_OVERSAMPLING` x the
-drive band's top and :data:`~xtalk.integrator.POLE_OVERSAMPLING` x the fastest pole, and the first
+drive band's top and :data:`~xtalk.analysis.integrator.POLE_OVERSAMPLING` x the fastest pole, and the first
 ``ln(1/SETTLE_TOL) / sigma`` seconds of each record (``sigma`` the slowest decay rate of the
 linear model; 2.3 s for the basic case) are discarded: the linear part of the response is
 stationary from the first sample, and that is how long the nonlinear part's start-up error takes
 to fall to 1 % of itself.
 
 **Sample rate** ``fs``: at least :data:`BAND_OVERSAMPLING` x the drive band's top and
-:data:`~xtalk.integrator.POLE_OVERSAMPLING` x the fastest pole of the linear model, rounded up to
+:data:`~xtalk.analysis.integrator.POLE_OVERSAMPLING` x the fastest pole of the linear model, rounded up to
 a whole number of samples per segment; for the basic case 40 x 201 Hz = 8040 Hz (the fastest
 pole, 420 Hz, asks for 4.2 kHz). The amplifier gets the held (piecewise linear) drive; recorded
 through the DAQ's anti-alias filter, the drive channel reads the samples' spectrum times the
@@ -50,8 +50,8 @@ own settling, and pools their segments: statistically the same estimator as one 
 (the segments are windows of the same stationary process), at a fraction of the sequential
 steps.
 
-The result's :class:`~xtalk.measurement.Measurement` carries coherence and the number of
-averages, and is written by :func:`xtalk.measurement.write_csv` / :func:`~xtalk.measurement.write_uff`.
+The result's :class:`~xtalk.io.measurement.Measurement` carries coherence and the number of
+averages, and is written by :func:`xtalk.io.measurement.write_csv` / :func:`~xtalk.io.measurement.write_uff`.
 """
 
 from __future__ import annotations
@@ -62,12 +62,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
+from ..io.measurement import DEFAULT_CHANNELS, Measurement, parse_channels, unit_for
+from ..machine.case import Case
+from ..machine.model import assemble, linearize
 from . import budget
-from .case import Case
-from .errors import InputError
 from .integrator import POLE_OVERSAMPLING, periodic_start, simulate, stepper
-from .measurement import DEFAULT_CHANNELS, Measurement, parse_channels, unit_for
-from .model import assemble, linearize
 
 __all__ = ["AVERAGES", "OVERLAP", "RESOLUTION_HZ", "RandomTest", "random_drive", "random_test"]
 

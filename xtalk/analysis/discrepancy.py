@@ -4,7 +4,7 @@ A :class:`Target` is a measured FRF or a table of peaks, with the noise of every
 comes, in this order of preference, from:
 
 1. ``noise`` given by the user (``--noise``): relative RMS error of the complex FRF, as
-   :func:`xtalk.measurement.synthesize` adds it, so log-magnitude and phase each carry
+   :func:`xtalk.analysis.synthetic.synthesize` adds it, so log-magnitude and phase each carry
    ``noise / sqrt(2)``;
 2. coherence and the number of averages n (``--averages`` or the file's ``averages``): the
    random error of the H1 estimate, ``var(H) = (1 - gamma^2) / (2 n gamma^2) |H|^2`` (Bendat &
@@ -35,10 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from .case import Case
-from .errors import InputError
+from ..errors import InputError
+from ..machine.case import Case
+from ..machine.model import Linear, assemble, linearize
 from .frequency import frf
-from .model import Linear, assemble, linearize
 
 __all__ = [
     "DB",
@@ -176,7 +176,7 @@ def estimate_noise(response: np.ndarray) -> float:
 def target_from_frf(
     meas: Any, noise: float | None = None, averages: int | None = None, where: str | None = None
 ) -> Target:
-    """Wrap a measured FRF (``xtalk.measurement.Measurement``) as a diagnosis target.
+    """Wrap a measured FRF (``xtalk.io.measurement.Measurement``) as a diagnosis target.
 
     Parameters
     ----------
@@ -264,7 +264,7 @@ def target_from_frf(
 
 
 def target_from_peaks(rows: Sequence[Any], source: str) -> Target:
-    """Wrap peak-table rows (``xtalk.paper.PeakRow``, one row label) as a diagnosis target.
+    """Wrap peak-table rows (``xtalk.io.paper.PeakRow``, one row label) as a diagnosis target.
 
     Parameters
     ----------
@@ -308,7 +308,7 @@ def load_target(path: Path, row: str | None = None, noise: float | None = None, 
     """Read a measured file as a diagnosis target.
 
     A peak table (``row`` picks its measurement row) or an FRF (CSV / UFF 58, through
-    :func:`xtalk.measurement.load`; ``noise`` and ``averages`` as in :func:`target_from_frf`).
+    :func:`xtalk.io.measurement.load`; ``noise`` and ``averages`` as in :func:`target_from_frf`).
 
     Parameters
     ----------
@@ -326,7 +326,7 @@ def load_target(path: Path, row: str | None = None, noise: float | None = None, 
     Target
         The diagnosis target.
     """
-    from . import measurement, paper
+    from ..io import measurement, paper
 
     path = Path(path)
     if not path.is_file():
@@ -358,7 +358,7 @@ def refuse_frf_options(where: str, noise: float | None, averages: int | None) ->
     if given:
         raise InputError(
             f"{where}: {' and '.join(given)} apply to a measured FRF; a peak table's noise is an assumption "
-            "(its resolution, xtalk.discrepancy.PEAK_FREQ_SIGMA_HZ and PEAK_AMP_SIGMA); expected neither."
+            "(its resolution, xtalk.analysis.discrepancy.PEAK_FREQ_SIGMA_HZ and PEAK_AMP_SIGMA); expected neither."
         )
 
 
@@ -367,7 +367,7 @@ def pick_rows(rows: Sequence[Any], row: str | None, where: str) -> list[Any]:
 
     Parameters
     ----------
-    rows : sequence of xtalk.paper.PeakRow
+    rows : sequence of xtalk.io.paper.PeakRow
         Every row of the table.
     row : str or None
         Row label (``--row``); None picks the only row that models no case.
@@ -376,7 +376,7 @@ def pick_rows(rows: Sequence[Any], row: str | None, where: str) -> list[Any]:
 
     Returns
     -------
-    list of xtalk.paper.PeakRow
+    list of xtalk.io.paper.PeakRow
         The chosen rows.
 
     """
@@ -396,7 +396,7 @@ def check_band(case: Case, target: Target) -> None:
     """Refuse measured peaks the model cannot be compared with.
 
     Peaks outside the analysis band, or of a channel that is zero by symmetry
-    (:func:`xtalk.frequency.structural_zeros`), have no model peak to pair with.
+    (:func:`xtalk.analysis.frequency.structural_zeros`), have no model peak to pair with.
 
     Parameters
     ----------

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from .case import Case
-from .convert import as_linear
-from .model import Plant, assemble, linearize
+from ..machine.case import Case
+from ..machine.convert import as_linear
+from ..machine.model import Plant, assemble, linearize
 
 __all__ = ["CATEGORY", "Mode", "damping_ratio", "modes", "table"]
 
@@ -72,7 +72,7 @@ def modes(model: Any) -> list[Mode]:
     Parameters
     ----------
     model : Case, Plant, Linear or control.StateSpace
-        The model (see :mod:`xtalk.convert`). A linear model or state space has no mass matrix:
+        The model (see :mod:`xtalk.machine.convert`). A linear model or state space has no mass matrix:
         its modes have eigenvalue, frequency and damping, shapes normalised to the largest
         coordinate (states ``q`` with a velocity state ``v_q``), and no energy shares (``energy``
         empty, ``dominant`` ``"unknown"``).

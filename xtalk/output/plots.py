@@ -16,10 +16,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from .frequency import ZERO_REASON, CrossTalk, Peak, structural_zeros
-from .model import Linear, Plant
-from .modes import Mode
-from .timedomain import Check, TimeHistory
+from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, structural_zeros
+from ..analysis.modes import Mode
+from ..analysis.timedomain import Check, TimeHistory
+from ..machine.model import Linear, Plant
 
 __all__ = [
     "LABELS",
@@ -109,7 +109,7 @@ def bode_figure(
     omega : numpy.ndarray
         Angular frequencies [rad/s].
     response : numpy.ndarray
-        FRF on ``omega``, shape (n_omega, n_outputs, n_inputs) (:func:`xtalk.frequency.frf`).
+        FRF on ``omega``, shape (n_omega, n_outputs, n_inputs) (:func:`xtalk.analysis.frequency.frf`).
     title : str
         Figure title.
     outputs : tuple of str
@@ -124,7 +124,7 @@ def bode_figure(
 
     Notes
     -----
-    A structurally zero channel (:func:`xtalk.frequency.structural_zeros`) is not drawn (its
+    A structurally zero channel (:func:`xtalk.analysis.frequency.structural_zeros`) is not drawn (its
     "curve" would be rounding noise near -250 dB); its panels say so instead.
 
     """
@@ -177,7 +177,7 @@ def paper_figure(
     amplitudes : dict
         Output name -> acceleration amplitude at the drive level on ``omega`` [m/s^2].
     peaks : dict
-        Output name -> :class:`xtalk.frequency.Peak`.
+        Output name -> :class:`xtalk.analysis.frequency.Peak`.
     title : str
         Figure title.
     drive : float
@@ -236,7 +236,7 @@ def crosstalk_figure(results: list[CrossTalk], title: str, ax: Any = None) -> Fi
     Parameters
     ----------
     results : list of CrossTalk
-        One per drive axis (:func:`xtalk.frequency.crosstalk`).
+        One per drive axis (:func:`xtalk.analysis.frequency.crosstalk`).
     title : str
         Figure title.
     ax : array of matplotlib Axes, optional
@@ -336,9 +336,9 @@ def mode_shape_figure(plant: Plant, mode: Mode, ax: Any = None) -> Figure:
     Parameters
     ----------
     plant : Plant
-        The plant the mode belongs to (:func:`xtalk.model.assemble`).
+        The plant the mode belongs to (:func:`xtalk.machine.model.assemble`).
     mode : Mode
-        The mode (:func:`xtalk.modes.modes`).
+        The mode (:func:`xtalk.analysis.modes.modes`).
     ax : matplotlib Axes, optional
         Axes to draw on; default a new figure.
 
@@ -400,15 +400,15 @@ def modes_figure(
 
 
 def diagnosis_figure(data, title: str, ax: Any = None) -> Figure:
-    """Measured, original and updated model per channel, magnitude and phase (``xtalk.diagnose.Overlay``).
+    """Measured, original and updated model per channel, magnitude and phase (``xtalk.analysis.diagnose.Overlay``).
 
     The measurement is drawn last (on top) as markers; where the diagnosis held data out, the
     held-out prediction (each point from the fit that did not see it) is drawn dotted.
 
     Parameters
     ----------
-    data : xtalk.diagnose.Overlay
-        The curves (:func:`xtalk.diagnose.overlay`).
+    data : xtalk.analysis.diagnose.Overlay
+        The curves (:func:`xtalk.analysis.diagnose.overlay`).
     title : str
         Figure title.
     ax : array of matplotlib Axes, optional
@@ -496,7 +496,7 @@ def check_time_figure(history: TimeHistory, title: str, ax: Any = None) -> Figur
     Parameters
     ----------
     history : TimeHistory
-        The time histories (:func:`xtalk.timedomain.time_history`).
+        The time histories (:func:`xtalk.analysis.timedomain.time_history`).
     title : str
         Figure title.
     ax : array of matplotlib Axes, optional
@@ -539,7 +539,7 @@ def check_error_figure(result: Check, ax: Any = None) -> Figure:
     Parameters
     ----------
     result : Check
-        The nonlinear check (:func:`xtalk.timedomain.check`).
+        The nonlinear check (:func:`xtalk.analysis.timedomain.check`).
     ax : array of matplotlib Axes, optional
         One axes per channel; default a new figure.
 
@@ -585,7 +585,7 @@ def check_envelope_figure(result: Check, ax: Any = None) -> Figure:
     Parameters
     ----------
     result : Check
-        The nonlinear check (:func:`xtalk.timedomain.check`).
+        The nonlinear check (:func:`xtalk.analysis.timedomain.check`).
     ax : matplotlib Axes, optional
         Axes to draw on; default a new figure.
 
@@ -627,12 +627,12 @@ def check_envelope_figure(result: Check, ax: Any = None) -> Figure:
     return _finish(fig, new)
 
 
-# --- parameter studies (xtalk.sweep) ----------------------------------------------------------
+# --- parameter studies (xtalk.analysis.sweep) ----------------------------------------------------------
 
 
 def _units(name: str, values: np.ndarray) -> tuple[float, str]:
     """Scale factor and unit to show a swept key's SI values readably (lengths in µm or mm)."""
-    from .sweep import spec
+    from ..analysis.sweep import spec
 
     unit = spec(name).unit
     if unit == "m":
@@ -674,12 +674,12 @@ def sweep_figure(result, design=None, marks: dict | None = None, title: str = ""
 
     Parameters
     ----------
-    result : xtalk.sweep.SweepResult
-        The sweep (:func:`xtalk.sweep.run_sweep`).
-    design : xtalk.sweep.Design, optional
-        Its optimum (:func:`xtalk.sweep.design`), drawn if given.
+    result : xtalk.analysis.sweep.SweepResult
+        The sweep (:func:`xtalk.analysis.sweep.run_sweep`).
+    design : xtalk.analysis.sweep.Design, optional
+        Its optimum (:func:`xtalk.analysis.sweep.design`), drawn if given.
     marks : dict, optional
-        Label -> point (one SI value per swept key) to mark, e.g. :func:`xtalk.sweep.paper_marks`.
+        Label -> point (one SI value per swept key) to mark, e.g. :func:`xtalk.analysis.sweep.paper_marks`.
     title : str
         Figure title.
     ax : array of matplotlib Axes, optional
@@ -754,10 +754,10 @@ def design_figure(result, design, marks: dict, title: str, ax: Any = None) -> Fi
 
     Parameters
     ----------
-    result : xtalk.sweep.SweepResult
+    result : xtalk.analysis.sweep.SweepResult
         The sweep.
-    design : xtalk.sweep.Design
-        Its optimum (:func:`xtalk.sweep.design`).
+    design : xtalk.analysis.sweep.Design
+        Its optimum (:func:`xtalk.analysis.sweep.design`).
     marks : dict
         Label -> point (one SI value per swept key) to mark.
     title : str
@@ -816,8 +816,8 @@ def montecarlo_figure(result, title: str, limit: float | None = None, ax: Any = 
 
     Parameters
     ----------
-    result : xtalk.sweep.MonteCarloResult
-        The Monte Carlo study (:func:`xtalk.sweep.run_montecarlo`).
+    result : xtalk.analysis.sweep.MonteCarloResult
+        The Monte Carlo study (:func:`xtalk.analysis.sweep.run_montecarlo`).
     title : str
         Figure title.
     limit : float, optional

@@ -84,9 +84,9 @@ def as_plant(source: Case | Plant, what: str = "model") -> Plant:
     if _is_statespace(source) or isinstance(source, Linear):
         note = (
             " A linear state space has no masses and no nonlinear film law (Eq. 2); pass the Case "
-            "(xtalk.load_case(...)) or its Plant (xtalk.model.assemble(case))."
+            "(xtalk.load_case(...)) or its Plant (xtalk.machine.model.assemble(case))."
         )
-    raise _type_error(what, source, "a Case or a Plant (xtalk.model.assemble)", note)
+    raise _type_error(what, source, "a Case or a Plant (xtalk.machine.model.assemble)", note)
 
 
 def as_linear(source: Case | Plant | Linear | control.StateSpace, what: str = "model") -> Linear:
@@ -132,7 +132,9 @@ def as_linear(source: Case | Plant | Linear | control.StateSpace, what: str = "m
             tuple(units.get(o, "?") for o in outputs),
         )
     raise _type_error(
-        what, source, "a Case, a Plant (xtalk.model.assemble), a Linear (xtalk.model.linearize) or a control.StateSpace"
+        what,
+        source,
+        "a Case, a Plant (xtalk.machine.model.assemble), a Linear (xtalk.machine.model.linearize) or a control.StateSpace",
     )
 
 

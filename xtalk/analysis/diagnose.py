@@ -2,15 +2,15 @@
 
 The workflow (docs: the README's diagnosis section):
 
-1. **Compare** the model with the measurement per channel (:mod:`xtalk.discrepancy`): the gap in
+1. **Compare** the model with the measurement per channel (:mod:`xtalk.analysis.discrepancy`): the gap in
    dB, paired peaks, the band carrying the gap and its kind.
-2. **Explain**: fit every candidate (:mod:`xtalk.candidates`: the effects of the library and the
+2. **Explain**: fit every candidate (:mod:`xtalk.analysis.candidates`: the effects of the library and the
    case's own assumed or calibrated values) on top of the model, rank them by the Bayesian
-   information criterion (:mod:`xtalk.fitting`), report ties with the measurement that would
+   information criterion (:mod:`xtalk.analysis.fitting`), report ties with the measurement that would
    separate them.
 3. **Add** the winner if it lowers the BIC by more than ``SIGNIFICANT_BIC``, refit all named
    candidates jointly, and repeat until nothing does or the data are explained to their noise.
-4. **Validate** every step on held-out data (:func:`xtalk.fitting.folds`): a candidate that closes
+4. **Validate** every step on held-out data (:func:`xtalk.analysis.fitting.folds`): a candidate that closes
    the fitted gap but not the held-out one is a **stand-in**, a fitted value at a bound of its
    range is not plausible; the verdict is ``explained`` only when the held-out data are predicted
    to within their noise by plausible values, none of them a stand-in.
@@ -30,10 +30,12 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
+from ..machine import effects as fx
+from ..machine.case import Case
+from ..machine.model import assemble, linearize
 from . import candidates as cand
-from . import effects as fx
 from .candidates import unit_of
-from .case import Case
 from .diagnosis_output import Overlay, overlay, summary, updated_case_text
 from .discrepancy import (
     DB,
@@ -59,10 +61,8 @@ from .discrepancy import (
     target_from_peaks,
     within_noise,
 )
-from .errors import InputError
 from .fitting import EXACT_TIE_BIC, SIGNIFICANT_BIC, TIE_BIC, Fit, fit, folds, holdout, rank
 from .frequency import frf
-from .model import assemble, linearize
 from .verdict import PARTLY_FRACTION, STAND_IN_FRACTION, VERDICTS, is_stand_in, remaining, verdict
 
 __all__ = [
@@ -125,10 +125,10 @@ class Step:
     bounds : dict
         Search (and plausible) range of each fitted value [SI].
     gap_before_db, gap_after_db : float
-        Gap on all data before and after this step (one measure, see :mod:`xtalk.discrepancy`) [dB].
+        Gap on all data before and after this step (one measure, see :mod:`xtalk.analysis.discrepancy`) [dB].
     holdout_gap_before_db, holdout_gap_db : float
         Gap on held-out data before and after this step, each point predicted by the fit that did not
-        see it, over the informative folds (:class:`xtalk.fitting.Validation`); NaN when none is [dB].
+        see it, over the informative folds (:class:`xtalk.analysis.fitting.Validation`); NaN when none is [dB].
     delta_bic : float
         BIC improvement [1].
     candidates : list of dict
@@ -329,7 +329,7 @@ def as_target(measured: Any, row: str | None = None, noise: float | None = None,
     ----------
     measured : Target, Measurement, sequence of PeakRow, str or Path
         The measurement: a Target is returned as it is, a path is read with
-        :func:`xtalk.discrepancy.load_target`.
+        :func:`xtalk.analysis.discrepancy.load_target`.
     row : str, optional
         Measurement row label of a peak table (file or rows).
     noise : float, optional
@@ -342,7 +342,7 @@ def as_target(measured: Any, row: str | None = None, noise: float | None = None,
     Target
         The diagnosis target.
     """
-    from .measurement import Measurement
+    from ..io.measurement import Measurement
 
     if isinstance(measured, Target):
         return measured
@@ -355,7 +355,7 @@ def as_target(measured: Any, row: str | None = None, noise: float | None = None,
         return target_from_peaks(pick_rows(list(measured), row, "peak table"), "peak table")
     raise TypeError(
         f"diagnose: measured is a {type(measured).__name__}; expected a Measurement, a Target, peak-table rows "
-        "(xtalk.paper.PeakRow) or a path to a measured file."
+        "(xtalk.io.paper.PeakRow) or a path to a measured file."
     )
 
 
@@ -557,7 +557,7 @@ def _relabel(original: Case, updated: Case, source: str, fixed: set[str]) -> Cas
     """
     from types import MappingProxyType
 
-    from .case import Value
+    from ..machine.case import Value
 
     new = dict(updated.values)
     for key, v in updated.values.items():

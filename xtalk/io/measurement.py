@@ -5,7 +5,7 @@ linear model's signals, ``(output, input)`` such as ``("a_v_edge", "e_h")``, so 
 the model line up by name.
 
 Sign convention (all formats): the complex FRF is the ratio of complex amplitudes for the time
-dependence ``e^{+j omega t}``, the convention of :func:`xtalk.frequency.frf`, ``H = C (j omega I -
+dependence ``e^{+j omega t}``, the convention of :func:`xtalk.analysis.frequency.frf`, ``H = C (j omega I -
 A)^-1 B + D``; a response that lags its input has a negative phase (a displacement per force at an
 undamped mode's resonance is at -90 degrees). Files store ``Im H`` and ``phase_deg = angle(H)`` with
 that sign; nothing is conjugated on reading or writing.
@@ -34,7 +34,7 @@ CSV layout
   for ``f_*``, ``m/V`` for ``d_*`` (spellings in :data:`UNIT_SPELLINGS`).
 
 This is xtalk's one CSV dialect: :func:`write_csv` (``xtalk frf --csv``) and
-:func:`xtalk.export.write_csv` (``xtalk export --format csv``, every output and input) write it,
+:func:`xtalk.output.export.write_csv` (``xtalk export --format csv``, every output and input) write it,
 :func:`read_csv` and ``pandas.read_csv(path, comment="#")`` read it.
 
 Every loader checks: frequencies positive and strictly increasing, at least two of them, no NaN
@@ -68,7 +68,7 @@ abscissa field is E13.5, so frequencies round-trip to 6 significant digits (rela
 data fields are E20.11 (12 digits); binary 58b keeps all 16.
 
 Peak tables (the paper's Tables 2-3 layout, header ``row,case,input,channel,freq_hz,accel_mps2,
-drive_V``) are read by :func:`xtalk.paper.peak_table`; :func:`load_any` returns either kind,
+drive_V``) are read by :func:`xtalk.io.paper.peak_table`; :func:`load_any` returns either kind,
 :func:`load` only full FRFs.
 """
 
@@ -83,20 +83,12 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .case import Case
-from .convert import as_linear
-from .errors import InputError
-from .frequency import frf
-from .model import INPUTS as _MODEL_INPUTS
-from .model import Linear, Plant
+from ..errors import InputError
+from ..machine.model import INPUTS as _MODEL_INPUTS
 from .paper import PeakRow, peak_table
-
-if TYPE_CHECKING:  # control is slow to import; only to_frd needs it
-    import control
 
 __all__ = [
     "DEFAULT_CHANNELS",
@@ -111,13 +103,12 @@ __all__ = [
     "parse_channels",
     "read_csv",
     "read_uff",
-    "synthesize",
     "unit_for",
     "write_csv",
     "write_uff",
 ]
 
-#: Output names of the linear model (the names of ``xtalk.model.linearize(...).outputs``, kept in sync by a test).
+#: Output names of the linear model (the names of ``xtalk.machine.model.linearize(...).outputs``, kept in sync by a test).
 OUTPUTS: tuple[str, ...] = (
     "a_h_center",
     "a_v_edge",
@@ -524,7 +515,7 @@ def _check_plausible(where: str, channels: Sequence[tuple[str, str]], response: 
         if bad.size:
             raise InputError(
                 f"{where}: {at[bad[0]]}: |{out}/{inp}| = {mag[bad[0]]:.3g} {unit}; expected 0 to {top:.0e} {unit}, the "
-                "plausible range of that channel kind for an electro-dynamic shaker (see xtalk.measurement.PLAUSIBLE_MAX); "
+                "plausible range of that channel kind for an electro-dynamic shaker (see xtalk.io.measurement.PLAUSIBLE_MAX); "
                 "check the units and the scaling of the file."
             )
 
@@ -921,7 +912,7 @@ def load(path: str | Path) -> Measurement:
 def load_any(path: str | Path) -> Measurement | list[PeakRow]:
     """Read a full FRF (like :func:`load`) or a peak table (a CSV whose header starts ``row,case,``).
 
-    A peak table is read by :func:`xtalk.paper.peak_table` and checked here for known channel and
+    A peak table is read by :func:`xtalk.io.paper.peak_table` and checked here for known channel and
     input names.
 
     Parameters
@@ -937,60 +928,3 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
 
 
 # ----------------------------------------------------------------------------------- synthetic
-
-
-def synthesize(
-    lin: Case | Plant | Linear | control.StateSpace,
-    omega: np.ndarray,
-    channels: Sequence[tuple[str, str]] | Sequence[str] | str = DEFAULT_CHANNELS,
-    noise: float = 0.0,
-    seed: int | None = None,
-    case_name: str = "model",
-) -> Measurement:
-    """The model's FRF as a measurement, with seeded multiplicative complex noise.
-
-    ``H_meas = H * (1 + noise * (n_re + 1j * n_im) / sqrt(2))`` where ``H`` is
-    :func:`xtalk.frequency.frf` on ``omega`` for each channel and ``n_re, n_im`` are independent
-    standard normal draws: ``n = numpy.random.default_rng(seed).standard_normal((2, n_omega,
-    n_channels))``, ``n_re = n[0]``, ``n_im = n[1]``. The relative error ``H_meas / H - 1`` thus
-    has RMS ``noise`` (complex circular Gaussian); ``noise = 0`` returns the model exactly and
-    draws nothing.
-
-    Parameters
-    ----------
-    lin : Case, Plant, Linear or control.StateSpace
-        The model (see :mod:`xtalk.convert`).
-    omega : numpy.ndarray
-        Angular frequencies, positive and strictly increasing [rad/s].
-    channels : sequence of (output, input) or "output/input" strings
-        Channels to synthesise (default: both sensors under e_h).
-    noise : float
-        Relative noise level (RMS of the relative error) [1].
-    seed : int or None
-        Seed of ``numpy.random.default_rng``; the same seed gives identical data.
-    case_name : str
-        Name recorded in ``source``.
-
-    Returns
-    -------
-    Measurement
-        With ``has_phase`` True, no coherence, and ``source`` ``"synthetic: <case> model FRF, noise
-        <noise>, seed <seed>"``.
-
-    """
-    lin = as_linear(lin, "synthesize")
-    if not (math.isfinite(noise) and noise >= 0):
-        raise InputError(f"noise: {noise!r}; expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    _check_grid("omega", omega, [f"point {k + 1}" for k in range(omega.size)])
-    chans = parse_channels(channels)
-    for out, inp in chans:
-        if out not in lin.outputs or inp not in lin.inputs:
-            raise InputError(f"channels: the model has no channel {out}/{inp}.")
-    h_all = frf(lin, omega)
-    h = np.column_stack([h_all[:, lin.output(o), lin.input(i)] for o, i in chans])
-    if noise > 0:
-        n = np.random.default_rng(seed).standard_normal((2, *h.shape))
-        h = h * (1 + noise * (n[0] + 1j * n[1]) / np.sqrt(2))
-    source = f"synthetic: {case_name} model FRF, noise {noise:g}, seed {seed}"
-    return Measurement(omega, chans, h, True, None, source, tuple(unit_for(o) for o, _ in chans))

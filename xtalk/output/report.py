@@ -12,7 +12,7 @@ Both reports open with a summary a test engineer reads in ten seconds (:func:`su
 at the drive level (from the report's own nonlinear check) and the diagnosis verdict; the
 parameter tables follow. Results shared by the summary and the detailed sections are computed
 once per report (:meth:`Inputs.cached`). The case report includes the nonlinear validity envelope
-(:mod:`xtalk.timedomain`) and, with a measurement, its diagnosis (:mod:`xtalk.diagnose`); the
+(:mod:`xtalk.analysis.timedomain`) and, with a measurement, its diagnosis (:mod:`xtalk.analysis.diagnose`); the
 paper report diagnoses the paper's "actual table" row. A section with nothing to show without an
 option says which option fills it (``run with --measured FILE``) instead of inventing content.
 Channels that are zero by symmetry read "no coupling: zero by symmetry". No absolute path of the
@@ -42,9 +42,12 @@ from types import MappingProxyType
 
 import numpy as np
 
-from . import __version__, frequency, paper, plots, summary
-from .case import Case, load
-from .errors import InputError
+from .. import __version__
+from ..analysis import frequency
+from ..errors import InputError
+from ..io import paper
+from ..machine.case import Case, load
+from . import plots, summary
 
 __all__ = [
     "CASE_SECTIONS",
@@ -566,14 +569,14 @@ def _validity_freqs(inp: Inputs) -> tuple[float, ...]:
 
 def _validity(inp: Inputs):
     """The report's nonlinear check of the case (computed once per report)."""
-    from . import timedomain
+    from ..analysis import timedomain
 
     c = inp.case
     return inp.cached(f"check:{c.name}", lambda: timedomain.check(c, _validity_freqs(inp), VALIDITY_LEVELS, spot=False))
 
 
 def validity_section(inp: Inputs) -> Section:
-    """Nonlinear validity envelope (``xtalk.timedomain``): where the linearisation about h0 holds."""
+    """Nonlinear validity envelope (``xtalk.analysis.timedomain``): where the linearisation about h0 holds."""
     result = _validity(inp)
     v1, v5 = result.valid_up_to(0.01), result.valid_up_to(0.05)
 
@@ -631,7 +634,7 @@ def _verdict_line(r) -> str:
 
 def _diagnosis_blocks(case: Case, target, r) -> tuple[Block, ...]:
     """Steps, gaps, ties, what remains, and the overlay of one diagnosis ``r`` of ``case`` against ``target``."""
-    from . import diagnose
+    from ..analysis import diagnose
 
     rows = tuple(
         (
@@ -669,7 +672,7 @@ def _diagnosis_blocks(case: Case, target, r) -> tuple[Block, ...]:
 
 
 def diagnosis_section(inp: Inputs) -> Section:
-    """Diagnosis of the measurement given with ``--measured`` (``xtalk.diagnose``)."""
+    """Diagnosis of the measurement given with ``--measured`` (``xtalk.analysis.diagnose``)."""
     title = "Diagnosis against a measurement"
     if inp.measured is None:
         return unavailable(title, "No measurement given, so nothing is diagnosed", "--measured FILE")
@@ -679,7 +682,7 @@ def diagnosis_section(inp: Inputs) -> Section:
 
 def _measured_diagnosis(inp: Inputs):
     """Target and diagnosis of the case against ``--measured`` (computed once per report)."""
-    from . import diagnose
+    from ..analysis import diagnose
 
     def run():
         target = diagnose.load_target(inp.measured)
@@ -708,7 +711,7 @@ CASE_SECTIONS: tuple[Callable[[Inputs], Section], ...] = (
 def paper_comparison(cases: Mapping[str, Case]) -> dict[str, dict[str, dict[str, float]]]:
     """Paper value and xtalk value of each Table 2-3 quantity, by case and channel.
 
-    The xtalk values are those of :func:`xtalk.summary.bode` (``xtalk bode --json``).
+    The xtalk values are those of :func:`xtalk.output.summary.bode` (``xtalk bode --json``).
     """
     rows = paper.model_rows()
     out: dict[str, dict[str, dict[str, float]]] = {}
@@ -778,7 +781,7 @@ def paper_table_section(inp: Inputs) -> Section:
 
 def _actual_table_diagnosis(inp: Inputs):
     """Target and diagnosis of the paper's "actual table" row from the basic case (once per report)."""
-    from . import diagnose
+    from ..analysis import diagnose
 
     def run():
         measured = [r for r in paper.peak_table() if not r.case]
@@ -888,7 +891,7 @@ def case_report(case: Case, measured: Path | None = None, progress: Progress | N
     case : Case
         The case.
     measured : Path, optional
-        Measurement to diagnose (needs ``xtalk.diagnose``).
+        Measurement to diagnose (needs ``xtalk.analysis.diagnose``).
     progress : callable, optional
         Called with one short message per step.
 

@@ -12,9 +12,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .case import Case
-from .convert import as_linear, signal_units, system_name
-from .model import Linear, Plant, assemble, linearize
+from ..machine.case import Case
+from ..machine.convert import as_linear, signal_units, system_name
+from ..machine.model import Linear, Plant, assemble, linearize
 
 if TYPE_CHECKING:
     import control
@@ -34,7 +34,7 @@ __all__ = [
     "peaks",
 ]
 
-#: What the analyses accept as a model (see :mod:`xtalk.convert`).
+#: What the analyses accept as a model (see :mod:`xtalk.machine.convert`).
 Model = Any
 
 PAPER_CHANNELS = ("a_h_center", "a_v_edge")
@@ -64,7 +64,7 @@ def frf(model: Model, omega: np.ndarray, method: str = "auto") -> np.ndarray:
     Parameters
     ----------
     model : Case, Plant, Linear or control.StateSpace
-        The model (see :mod:`xtalk.convert`).
+        The model (see :mod:`xtalk.machine.convert`).
     omega : array_like
         Angular frequencies [rad/s].
     method : {"auto", "modal", "solve"}
@@ -118,7 +118,7 @@ def frd(model: Model, freq_hz: Any = None) -> control.FrequencyResponseData:
     Parameters
     ----------
     model : Case, Plant, Linear or control.StateSpace
-        The model (see :mod:`xtalk.convert`).
+        The model (see :mod:`xtalk.machine.convert`).
     freq_hz : float or array_like, optional
         Frequencies [Hz]; default the case's analysis band (:func:`grid`; required for a
         ``Linear`` or ``StateSpace``, which have no case).
@@ -128,7 +128,7 @@ def frd(model: Model, freq_hz: Any = None) -> control.FrequencyResponseData:
     control.FrequencyResponseData
         python-control's axis order ``[output, input, frequency]``, ``omega`` in rad/s, the
         model's signal names (``F['a_v_edge', 'e_h']``), named after the case, with the signal
-        units in ``.units`` like :func:`xtalk.convert.statespace`.
+        units in ``.units`` like :func:`xtalk.machine.convert.statespace`.
 
     """
     import control
@@ -269,7 +269,7 @@ def peaks(
     Parameters
     ----------
     model : Case, Plant, Linear or control.StateSpace
-        The model (see :mod:`xtalk.convert`).
+        The model (see :mod:`xtalk.machine.convert`).
     omega : numpy.ndarray, optional
         Search grid [rad/s]; the maximum on it is refined between its neighbours. Default: the
         case's analysis band (required for a model without a case).
@@ -379,7 +379,7 @@ def crosstalk(
     Parameters
     ----------
     model : Case, Plant, Linear or control.StateSpace
-        The model (see :mod:`xtalk.convert`).
+        The model (see :mod:`xtalk.machine.convert`).
     omega : numpy.ndarray
         Angular frequencies [rad/s].
     limit : float
@@ -432,7 +432,7 @@ def deflection(model: Model, omega: float, input_name: str = "e_h") -> np.ndarra
     Parameters
     ----------
     model : Case, Plant, Linear or control.StateSpace
-        The model (see :mod:`xtalk.convert`).
+        The model (see :mod:`xtalk.machine.convert`).
     omega : float
         Angular frequency [rad/s].
     input_name : str

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import bearing
-from .case import Case
-from .convert import as_plant
-from .frequency import ZERO_REASON, Peak, crosstalk, frf, grid, peaks
-from .model import Linear, Plant, linearize, matrices
-from .modes import modes
+from ..analysis.frequency import ZERO_REASON, Peak, crosstalk, frf, grid, peaks
+from ..analysis.modes import modes
+from ..machine import bearing
+from ..machine.case import Case
+from ..machine.convert import as_plant
+from ..machine.model import Linear, Plant, linearize, matrices
 
 __all__ = ["PAPER_FORCE_N", "bode", "crosstalk_summary", "info", "modes_summary", "nominal_force", "peak_entry"]
 
@@ -96,7 +96,7 @@ def peak_entry(p: Peak) -> dict:
     Parameters
     ----------
     p : Peak
-        The channel's peak (:func:`xtalk.frequency.peaks`).
+        The channel's peak (:func:`xtalk.analysis.frequency.peaks`).
 
     """
     if p.zero_by_symmetry:

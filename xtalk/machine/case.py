@@ -31,8 +31,8 @@ from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 
+from ..errors import InputError
 from . import effects as fx
-from .errors import InputError
 
 #: Folder of the cases shipped with the package (the project's top-level ``cases/``, installed as
 #: the package data ``xtalk.cases``; a real folder in an editable and in a wheel install).

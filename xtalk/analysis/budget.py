@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import os
 
-from .case import Case
-from .errors import InputError
+from ..errors import InputError
+from ..machine.case import Case
 
 __all__ = [
     "FORCE_OPTION",

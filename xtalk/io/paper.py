@@ -11,8 +11,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .case import CASES_DIR
-from .errors import InputError
+from ..errors import InputError
+from ..machine.case import CASES_DIR
 
 #: Published measured data shipped with xtalk (package data beside the cases).
 MEASURED_DIR = CASES_DIR / "measured"
@@ -85,7 +85,7 @@ def peak_table(path: Path = TABLES_FILE) -> list[PeakRow]:
     Lines starting with ``#`` are comments; a UTF-8 byte-order mark at the start is accepted (as
     spreadsheet exports write it); the header must be ``row,case,input,channel,freq_hz,
     accel_mps2,drive_V``. Every number must be finite and positive, channel and input names known
-    to the model (:data:`xtalk.measurement.OUTPUTS`, :data:`xtalk.measurement.INPUTS`), and each
+    to the model (:data:`xtalk.io.measurement.OUTPUTS`, :data:`xtalk.io.measurement.INPUTS`), and each
     (row, case, input, channel) appear once.
 
     Parameters

@@ -1,9 +1,9 @@
 """Candidate explanations of a discrepancy: library effects and deviations of the case's own values.
 
 Two sources, one form (:class:`Candidate`: dotted keys with ranges, applied through
-:meth:`xtalk.case.Case.with_values` only, so the diagnosis needs no knowledge of the model):
+:meth:`xtalk.machine.case.Case.with_values` only, so the diagnosis needs no knowledge of the model):
 
-- **effects** of :mod:`xtalk.effects`, keys ``effects.<id>.<param>`` (their search bounds are their
+- **effects** of :mod:`xtalk.machine.effects`, keys ``effects.<id>.<param>`` (their search bounds are their
   documented plausible ranges);
 - **parameter deviations**: every numeric key of the case whose source says it was assumed (source
   text starting with "assumed") or calibrated (containing "calibrated"), named by its dotted key
@@ -25,9 +25,9 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-from . import effects as fx
-from .case import Case
-from .errors import InputError
+from ..errors import InputError
+from ..machine import effects as fx
+from ..machine.case import Case
 
 __all__ = [
     "DEFAULT_FACTORS",
@@ -150,7 +150,7 @@ def unit_of(key: str) -> str:
     str
         The canonical unit, from the case schema or the effect's parameter.
     """
-    from .case import SCHEMA
+    from ..machine.case import SCHEMA
 
     if key.startswith("effects."):
         _, eid, name = key.split(".")
@@ -167,7 +167,7 @@ def effect_candidate(case: Case, eid: str) -> Candidate:
         The case; its ``effects.<eid>.*`` values, where set, are the starting values, else the
         effect's neutral values.
     eid : str
-        Effect id in :data:`xtalk.effects.LIBRARY`.
+        Effect id in :data:`xtalk.machine.effects.LIBRARY`.
 
     Returns
     -------
@@ -227,7 +227,7 @@ def parameter_candidate(case: Case, key: str) -> Candidate | None:
         A one-value candidate with bounds from :data:`SPAN_BY_KEY`, :data:`FACTORS_BY_KEY`,
         :data:`FACTORS_BY_UNIT` or :data:`DEFAULT_FACTORS`, fitted in log space when positive.
     """
-    from .case import SCHEMA
+    from ..machine.case import SCHEMA
 
     value = float(case[key])
     spec = SCHEMA[key]

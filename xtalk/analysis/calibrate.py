@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paper
-from .case import Case, load
-from .errors import InputError
+from ..errors import InputError
+from ..io import paper
+from ..machine.case import Case, load
 from .frequency import case_peaks
 
 __all__ = ["AMPLITUDE_SCALE", "CASES", "FITTED", "FREQ_SCALE_HZ", "SOURCE", "Calibration", "calibrate"]

@@ -21,8 +21,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..errors import InputError
 from .case import Case
-from .errors import InputError
 from .model import assemble, linearize
 
 __all__ = ["culprits", "model_is_finite", "require_finite_model"]

@@ -4,10 +4,10 @@ Every point of a study is one case (``case.with_values``) built with the project
 ``model.assemble`` and ``model.linearize``, so whatever the model holds (and any effect added to
 it) is what a sweep evaluates. What is batched is the expensive part: the points of a
 micro-batch are stacked into ``(P, n, n)`` arrays, balanced with the state scaling of the
-study's case (:func:`study_scale`, as :func:`xtalk.frequency.frf` balances one model) and
+study's case (:func:`study_scale`, as :func:`xtalk.analysis.frequency.frf` balances one model) and
 eigen-decomposed in one call; the FRF is a modal sum with one second-order term per conjugate
-pole pair; the golden-section peak refinement of :func:`xtalk.frequency.peaks`, the cross-axis
-ratio of :func:`xtalk.frequency.crosstalk` and the lowest natural frequencies are array
+pole pair; the golden-section peak refinement of :func:`xtalk.analysis.frequency.peaks`, the cross-axis
+ratio of :func:`xtalk.analysis.frequency.crosstalk` and the lowest natural frequencies are array
 operations over all points at once. No python-control object is built on the hot path. Points
 whose balanced eigenvectors are ill-conditioned (``frequency.MODAL_COND_LIMIT``) fall back to the
 single-case functions, exactly as ``frequency.frf(method="auto")`` does.
@@ -17,7 +17,7 @@ this process or, given a scheduler, on a Dask ``distributed`` cluster (existing 
 home-made pool). Callers get each finished chunk through ``on_chunk`` (the CLI writes it to disk)
 and may hand finished chunks back through ``done`` to resume an interrupted study.
 
-Units: study values are in their key's SI unit (see ``xtalk.case.SCHEMA``); the metric table is
+Units: study values are in their key's SI unit (see ``xtalk.machine.case.SCHEMA``); the metric table is
 the user-facing edge of the analysis, so its frequencies are in Hz (column names carry units).
 """
 
@@ -34,13 +34,14 @@ from typing import Any
 
 import numpy as np
 
-from . import budget, validate
-from . import case as case_mod
-from . import effects as fx
-from .case import Case
-from .errors import InputError
+from ..errors import InputError
+from ..machine import case as case_mod
+from ..machine import effects as fx
+from ..machine import validate
+from ..machine.case import Case
+from ..machine.model import Linear, assemble, linearize
+from . import budget
 from .frequency import MODAL_COND_LIMIT, frf, grid, peaks
-from .model import Linear, assemble, linearize
 
 __all__ = [
     "CHANNELS",
@@ -243,7 +244,7 @@ def parse_axis(text: str, option: str = "--param", force: bool = False) -> Axis:
 
     Values are in the key's SI unit or carry one of its units (``bearing.h0=30um:90um:61``).
     Empty, reversed or non-numeric ranges, unknown keys and an ``n`` too large to evaluate
-    (:func:`xtalk.budget.check_study`; ``force`` goes ahead) raise :class:`InputError`.
+    (:func:`xtalk.analysis.budget.check_study`; ``force`` goes ahead) raise :class:`InputError`.
 
     Parameters
     ----------

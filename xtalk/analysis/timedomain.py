@@ -1,11 +1,11 @@
 """Nonlinear check: whether the linearisation about h0 holds at the drive level a user plans to run.
 
-The nonlinear model is :func:`xtalk.model.rhs` (every film with its full Eq. (2) load, both coil
+The nonlinear model is :func:`xtalk.machine.model.rhs` (every film with its full Eq. (2) load, both coil
 circuits, the same bodies and damping) — the same code the linear model is derived from. Under a
 sine drive ``e = level * e_d * sin(omega t)`` on one input, this module computes the periodic
 steady state, its amplitude and phase at the drive frequency and its 2nd and 3rd harmonics per
 output channel, and compares them with the linear prediction ``H(j omega) * level * e_d``.
-States are deviations from the plant's equilibrium :attr:`xtalk.model.Plant.x0` (equal gaps h0,
+States are deviations from the plant's equilibrium :attr:`xtalk.machine.model.Plant.x0` (equal gaps h0,
 or the unequal gaps of a preload effect), about which the linear model is taken.
 
 Method, and why
@@ -13,7 +13,7 @@ Method, and why
 The periodic steady state is computed **directly** by Fourier collocation (harmonic balance with
 all ``M/2 - 1`` harmonics that ``M`` samples per period carry, the Nyquist term dropped): the
 unknowns are the states at ``M`` equally spaced instants of one period, the time derivative is
-taken spectrally, and :func:`xtalk.model.rhs` is evaluated at the samples. Why not integrate from
+taken spectrally, and :func:`xtalk.machine.model.rhs` is evaluated at the samples. Why not integrate from
 rest: the slowest pole of the paper cases decays with a time constant of about 0.5 s (the
 armature suspension and the rubber mounts), so reaching a 1e-6 steady state from rest takes
 280-460 drive periods, 5-10 s per point with a plain ``solve_ivp`` (measured by
@@ -63,11 +63,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import NoConvergence, newton_krylov
 
-from .case import Case
-from .convert import as_plant
-from .errors import InputError
+from ..errors import InputError
+from ..machine.case import Case
+from ..machine.convert import as_plant
+from ..machine.model import Linear, Plant, linearize, rhs, rhs_many
 from .frequency import frf
-from .model import Linear, Plant, linearize, rhs, rhs_many
 
 __all__ = [
     "CONTACT_FRACTION",
@@ -224,7 +224,7 @@ def periodic(
     ----------
     fun : callable
         Right-hand side for many states at once, ``fun(x, e) -> x'`` with x of shape
-        (n_states, m) and e of shape (n_inputs, m) (e.g. :func:`xtalk.model.rhs_many` bound to
+        (n_states, m) and e of shape (n_inputs, m) (e.g. :func:`xtalk.machine.model.rhs_many` bound to
         a plant, or ``A x + B e`` for the linear model).
     a : numpy.ndarray
         Linear state matrix used as preconditioner (the tangent of ``fun`` at rest).
@@ -741,11 +741,11 @@ class _Model:
         self.batched = bool(np.all(diff <= 1e-12 * np.abs(ref).max(axis=1) + 1e-300))
 
     def fun(self, x: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """The nonlinear right-hand side :func:`xtalk.model.rhs` at one state deviation x."""
+        """The nonlinear right-hand side :func:`xtalk.machine.model.rhs` at one state deviation x."""
         return rhs(self.plant, self.x0 + x, e)
 
     def fun_many(self, x: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """:func:`xtalk.model.rhs` at many state deviations (columns)."""
+        """:func:`xtalk.machine.model.rhs` at many state deviations (columns)."""
         xa = x + self.x0[:, None]
         if self.batched:
             return rhs_many(self.plant, xa, e)
@@ -1035,7 +1035,7 @@ def _continue(
 
 
 def spot_check(plant: Plant, point: Point, drive_input: str = "e_h", periods: int = 3) -> SpotCheck:
-    """Confirm a periodic steady state by explicit time integration of :func:`xtalk.model.rhs`.
+    """Confirm a periodic steady state by explicit time integration of :func:`xtalk.machine.model.rhs`.
 
     Integrates ``periods`` whole periods (DOP853, rtol 1e-10) from the collocation state at
     t = 0 and compares the last period with the collocation samples.

@@ -2,7 +2,7 @@
 
 An exponential integrator on a fixed sample grid, with the model's linear part ``A`` (about the
 equilibrium) integrated exactly and the nonlinear remainder ``N(x) = rhs(x) - A x`` (the film
-forces of Eq. (2) beyond their tangent, from :func:`xtalk.model.rhs_many`) by second-order
+forces of Eq. (2) beyond their tangent, from :func:`xtalk.machine.model.rhs_many`) by second-order
 exponential Adams-Bashforth (ETD2, Cox & Matthews, J. Comput. Phys. 176, 2002, Eq. (6)):
 
     x_{k+1} = E x_k + P1 B u_k + P2 B (u_{k+1} - u_k) + P1 N_k + P2 (N_k - N_{k-1}),
@@ -24,7 +24,7 @@ small for the modes the films stiffen (the film modes are the fastest poles):
 steady state under a periodic drive (a DFT solution), so a record's linear response is
 stationary from its first sample.
 
-**Contact.** A film gap below ``CONTACT_FRACTION`` (10 % of h0, as in :mod:`xtalk.timedomain`)
+**Contact.** A film gap below ``CONTACT_FRACTION`` (10 % of h0, as in :mod:`xtalk.analysis.timedomain`)
 stops the run with an :class:`~xtalk.errors.InputError`: Eq. (2) without contact does not hold
 there.
 """
@@ -38,8 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm, matrix_balance
 
-from .errors import InputError
-from .model import Linear, Plant, linearize, rhs_many
+from ..errors import InputError
+from ..machine.model import Linear, Plant, linearize, rhs_many
 from .timedomain import CONTACT_FRACTION
 
 __all__ = ["Simulation", "Stepper", "periodic_start", "simulate", "stepper"]

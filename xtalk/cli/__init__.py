@@ -6,7 +6,7 @@ Errors and exit codes
 - 2: bad input of any kind — a case file, a measured file, an option, a size or a path. One
   paragraph on stderr, ``xtalk: error: <file, key or option>: <what is wrong>; expected <form>``,
   no traceback. Sizes (``analysis.points``, ``--points``, ``--param`` grids, ``--samples``,
-  ``check`` points) are estimated before allocation (:mod:`xtalk.budget`) and a run estimated to
+  ``check`` points) are estimated before allocation (:mod:`xtalk.analysis.budget`) and a run estimated to
   need more than half the available memory or more than an hour is refused, with the estimate;
   ``--force-large`` runs it anyway. Output paths (``--out``, ``--csv``, ``--uff``) are checked
   before anything is computed. A ``MemoryError`` that escapes the estimate is reported the same
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["build_parser", "main"]
 
@@ -65,7 +65,8 @@ def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
 
 
 def _load(args: argparse.Namespace):
-    from . import budget, case, validate
+    from ..analysis import budget
+    from ..machine import case, validate
 
     c = case.load(args.case, args.cases_dir)
     overrides = case.parse_set(args.overrides, c)
@@ -139,7 +140,7 @@ def _outdir(args: argparse.Namespace, label: str) -> Path:
 
 def _write_run_case(c, out: Path) -> Path:
     """Write ``<out>/<label>.toml``: the case as computed, so ``--case`` on that file repeats the run exactly."""
-    from . import case as case_mod
+    from ..machine import case as case_mod
 
     path = out / f"{c.label}.toml"
     origin = Path(c.chain[-1])
@@ -176,7 +177,7 @@ def _write_run_case(c, out: Path) -> Path:
 
 def _run_info(args: argparse.Namespace) -> dict | None:
     """What a JSON output was computed with: xtalk version, case, overrides, effective values [SI]."""
-    from . import __version__
+    from .. import __version__
 
     c = getattr(args, "loaded_case", None)
     if c is None:
@@ -205,7 +206,7 @@ def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
 
 def cmd_cases(args: argparse.Namespace) -> int:
     """List the case files."""
-    from . import case
+    from ..machine import case
 
     rows = case.available(args.cases_dir)
     if args.json:
@@ -231,7 +232,8 @@ def cmd_cases(args: argparse.Namespace) -> int:
 
 def cmd_info(args: argparse.Namespace) -> int:
     """Print parameters, sources and derived quantities."""
-    from . import case, summary
+    from ..machine import case
+    from ..output import summary
 
     if args.keys:
         for key, spec in case.SCHEMA.items():
@@ -271,7 +273,7 @@ def _peak_lines(data: dict) -> list[str]:
 
 def cmd_bode(args: argparse.Namespace) -> int:
     """Bode plots, paper-style plot and peak table."""
-    from . import summary
+    from ..output import summary
 
     c = _load(args)
     data, arrays = summary.bode(c)
@@ -280,7 +282,7 @@ def cmd_bode(args: argparse.Namespace) -> int:
     if not args.no_plots:
         import numpy as np
 
-        from . import plots
+        from ..output import plots
 
         lin, omega, h = arrays["lin"], arrays["omega"], arrays["response"]
         files.append(plots.save(plots.bode_figure(lin, omega, h, c.heading), out / "bode.png"))
@@ -303,14 +305,14 @@ def cmd_bode(args: argparse.Namespace) -> int:
 
 def cmd_crosstalk(args: argparse.Namespace) -> int:
     """Cross-talk transfer function and cross-axis ratio."""
-    from . import summary
+    from ..output import summary
 
     c = _load(args)
     data, arrays = summary.crosstalk_summary(c)
     out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
-        from . import plots
+        from ..output import plots
 
         files.append(plots.save(plots.crosstalk_figure(arrays["results"], c.heading), out / "crosstalk.png"))
     data["files"] = [str(f) for f in files]
@@ -339,14 +341,15 @@ def _bands(bands: list) -> str:
 
 def cmd_modes(args: argparse.Namespace) -> int:
     """Mode table and mode-shape drawings."""
-    from . import summary
+    from ..output import summary
 
     c = _load(args)
     data, arrays = summary.modes_summary(c)
     out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
-        from . import frequency, plots
+        from ..analysis import frequency
+        from ..output import plots
 
         plant, ms = arrays["plant"], arrays["modes"]
         lin = frequency.linearize(plant)
@@ -378,7 +381,9 @@ def cmd_frf(args: argparse.Namespace) -> int:
     """Write the model's FRF, or a virtual random test's H1, as a measurement (CSV or UFF 58)."""
     import numpy as np
 
-    from . import budget, measurement, model
+    from ..analysis import budget, synthetic
+    from ..io import measurement
+    from ..machine import model
 
     if args.estimate == "h1":
         return _frf_h1(args)
@@ -418,9 +423,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
         channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
         omega = 2 * np.pi * np.linspace(fmin, fmax, points)
     name = c.name + (f" (--set {' '.join(args.overrides)})" if args.overrides else "")
-    m = measurement.synthesize(
-        model.linearize(model.assemble(c)), omega, channels, args.noise, args.seed, case_name=name
-    )
+    m = synthetic.synthesize(model.linearize(model.assemble(c)), omega, channels, args.noise, args.seed, case_name=name)
     path, fmt = _write_measurement(args, m)
     data = {
         "case": c.name,
@@ -439,7 +442,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
 
 
 def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
-    from . import measurement
+    from ..io import measurement
 
     target = args.csv if args.csv is not None else args.uff
     Path(target).parent.mkdir(parents=True, exist_ok=True)  # like --out: the folder is created if missing
@@ -456,7 +459,8 @@ def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
 
 def _frf_h1(args: argparse.Namespace) -> int:
     """``xtalk frf --estimate h1``: H1 and coherence of a virtual random test on the nonlinear model."""
-    from . import measurement, virtualtest
+    from ..analysis import virtualtest
+    from ..io import measurement
 
     for opt, why in (
         ("noise", "use --sensor-noise for the virtual test's sensor noise"),
@@ -514,7 +518,8 @@ def _frf_h1(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Fit the free parameters to the paper and optionally store them."""
-    from . import calibrate, case
+    from ..analysis import calibrate
+    from ..machine import case
 
     path = case.resolve("basic", args.cases_dir) if args.write else None
     if path is not None and case.is_shipped(path):  # checked before the fit, which takes seconds
@@ -551,7 +556,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 def cmd_effects(args: argparse.Namespace) -> int:
     """List the effect library."""
-    from . import effects as fx
+    from ..machine import effects as fx
 
     data = {
         "effects": [
@@ -586,8 +591,9 @@ def cmd_effects(args: argparse.Namespace) -> int:
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
     """Compare with a measurement, name and validate what explains it, write the updated case."""
-    from . import budget, diagnose, plots
-    from .paper import measured_path
+    from ..analysis import budget, diagnose
+    from ..io.paper import measured_path
+    from ..output import plots
 
     c = _load(args)
     args.measured = measured_path(args.measured)
@@ -660,8 +666,8 @@ def _progress(message: str) -> None:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """HTML and PDF report of a case, or the reproduction of the paper."""
-    from . import report
-    from .paper import measured_path
+    from ..io.paper import measured_path
+    from ..output import report
 
     if args.measured is not None:
         args.measured = measured_path(args.measured)
@@ -689,7 +695,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Export the linear model (.mat, Rattlesnake .npz) or its FRF (.csv)."""
-    from . import export
+    from ..output import export
 
     fmt = args.format
     if fmt is None:
@@ -732,7 +738,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     """Nonlinear check: steady-state sine response of the full Eq. (2) films against the linear model."""
     import numpy as np
 
-    from . import budget, timedomain
+    from ..analysis import budget, timedomain
 
     c = _load(args)
     band = (c["analysis.fmin"], c["analysis.fmax"])
@@ -784,7 +790,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
-        from . import model, plots
+        from ..machine import model
+        from ..output import plots
 
         files.append(plots.save(plots.check_error_figure(result), out / "check_error.png"))
         files.append(plots.save(plots.check_envelope_figure(result), out / "check_envelope.png"))
@@ -998,7 +1005,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """Batched parameter map: peaks, cross-axis ratio and natural frequencies on a 1-3 axis grid."""
     import math
 
-    from . import budget, case, sweep
+    from ..analysis import budget, sweep
+    from ..machine import case
 
     c = _load(args)
     if not args.param:
@@ -1024,7 +1032,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise InputError(f"--chunk {args.chunk}: expected a positive number of points per chunk.")
     out = _outdir(args, c.label)
     chunk = args.chunk or sweep.chunk_size(c)
-    from . import __version__
+    from .. import __version__
 
     spec = {
         "xtalk": __version__,
@@ -1047,7 +1055,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     marks = sweep.paper_marks(c, result.names, args.cases_dir)
     at_marks = sweep.evaluate(c, result.names, list(marks.values())) if marks else {}
     if not args.no_plots:
-        from . import plots
+        from ..output import plots
 
         files.append(plots.save(plots.sweep_figure(result, best, marks, c.heading), out / "sweep_maps.png"))
         files.append(plots.save(plots.design_figure(result, best, marks, c.heading), out / "sweep_design.png"))
@@ -1112,7 +1120,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Tolerance Monte Carlo: distributions, percentile bands and variance-based sensitivity."""
     import numpy as np
 
-    from . import budget, sweep
+    from ..analysis import budget, sweep
 
     _seed(args.seed)
     c = _load(args)
@@ -1134,7 +1142,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     sweep.check_scheduler(args.scheduler)
     out = _outdir(args, c.label)
     chunk = args.chunk or sweep.chunk_size(c)
-    from . import __version__
+    from .. import __version__
 
     spec = {
         "xtalk": __version__,
@@ -1164,7 +1172,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     bar.close()
     files = [_write_csv(result.table(), out / "montecarlo.csv")]
     if not args.no_plots:
-        from . import plots
+        from ..output import plots
 
         files.append(
             plots.save(
@@ -1244,7 +1252,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="xtalk",
         description="Cross-talk analysis of two-axis electro-dynamic shake tables on hydrostatic oil bearings.",
     )
-    from . import __version__
+    from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"xtalk {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

@@ -1,7 +1,7 @@
 """Fitting candidates to a target, ranking them, and validating them on held-out data.
 
 - :func:`fit`: bounded least squares on the noise-weighted residual of
-  :func:`xtalk.discrepancy.residual`, jointly over candidates, several starts for the newest one;
+  :func:`xtalk.analysis.discrepancy.residual`, jointly over candidates, several starts for the newest one;
 - :func:`rank`: the Bayesian information criterion ``BIC = chi^2 + k ln(M)`` orders fits; a fit is
   significant when it lowers the BIC by more than :data:`SIGNIFICANT_BIC`, and candidates within
   :data:`TIE_BIC` of the best are ties;
@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
+from ..machine.case import Case
 from .candidates import Candidate
-from .case import Case
 from .discrepancy import DB, Target, n_residuals, residual
-from .errors import InputError
 
 __all__ = [
     "EXACT_TIE_BIC",

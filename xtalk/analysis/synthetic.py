@@ -1,0 +1,82 @@
+"""The model's FRF as a measurement: synthetic data with seeded noise, the model's every channel.
+
+A :class:`xtalk.io.measurement.Measurement` computed rather than read, so that a diagnosis, a
+test or an export treats the model like a measured rig.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import InputError
+from ..io.measurement import DEFAULT_CHANNELS, Measurement, _check_grid, parse_channels, unit_for
+from ..machine.case import Case
+from ..machine.convert import as_linear
+from ..machine.model import Linear, Plant
+from .frequency import frf
+
+if TYPE_CHECKING:
+    import control
+
+__all__ = ["synthesize"]
+
+
+def synthesize(
+    lin: Case | Plant | Linear | control.StateSpace,
+    omega: np.ndarray,
+    channels: Sequence[tuple[str, str]] | Sequence[str] | str = DEFAULT_CHANNELS,
+    noise: float = 0.0,
+    seed: int | None = None,
+    case_name: str = "model",
+) -> Measurement:
+    """The model's FRF as a measurement, with seeded multiplicative complex noise.
+
+    ``H_meas = H * (1 + noise * (n_re + 1j * n_im) / sqrt(2))`` where ``H`` is
+    :func:`xtalk.analysis.frequency.frf` on ``omega`` for each channel and ``n_re, n_im`` are independent
+    standard normal draws: ``n = numpy.random.default_rng(seed).standard_normal((2, n_omega,
+    n_channels))``, ``n_re = n[0]``, ``n_im = n[1]``. The relative error ``H_meas / H - 1`` thus
+    has RMS ``noise`` (complex circular Gaussian); ``noise = 0`` returns the model exactly and
+    draws nothing.
+
+    Parameters
+    ----------
+    lin : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.machine.convert`).
+    omega : numpy.ndarray
+        Angular frequencies, positive and strictly increasing [rad/s].
+    channels : sequence of (output, input) or "output/input" strings
+        Channels to synthesise (default: both sensors under e_h).
+    noise : float
+        Relative noise level (RMS of the relative error) [1].
+    seed : int or None
+        Seed of ``numpy.random.default_rng``; the same seed gives identical data.
+    case_name : str
+        Name recorded in ``source``.
+
+    Returns
+    -------
+    Measurement
+        With ``has_phase`` True, no coherence, and ``source`` ``"synthetic: <case> model FRF, noise
+        <noise>, seed <seed>"``.
+
+    """
+    lin = as_linear(lin, "synthesize")
+    if not (math.isfinite(noise) and noise >= 0):
+        raise InputError(f"noise: {noise!r}; expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    _check_grid("omega", omega, [f"point {k + 1}" for k in range(omega.size)])
+    chans = parse_channels(channels)
+    for out, inp in chans:
+        if out not in lin.outputs or inp not in lin.inputs:
+            raise InputError(f"channels: the model has no channel {out}/{inp}.")
+    h_all = frf(lin, omega)
+    h = np.column_stack([h_all[:, lin.output(o), lin.input(i)] for o, i in chans])
+    if noise > 0:
+        n = np.random.default_rng(seed).standard_normal((2, *h.shape))
+        h = h * (1 + noise * (n[0] + 1j * n[1]) / np.sqrt(2))
+    source = f"synthetic: {case_name} model FRF, noise {noise:g}, seed {seed}"
+    return Measurement(omega, chans, h, True, None, source, tuple(unit_for(o) for o, _ in chans))
