@@ -34,7 +34,7 @@ def _run(script: str, tmp_path) -> subprocess.CompletedProcess:
 
 
 def test_importing_every_module_keeps_the_backend(tmp_path):
-    proc = _run(SCRIPT.format(modules=list(xtalk._MODULES)), tmp_path)
+    proc = _run(SCRIPT.format(modules=list(xtalk._MODULES.values())), tmp_path)
     assert proc.returncode == 0, proc.stderr
     before, after = proc.stdout.split()
     assert before.lower() == "svg"  # the test's premise: a non-Agg default

@@ -228,14 +228,14 @@ def test_figures_draw_no_rounding_noise_for_zero_channels(paper_cases):
 
 
 def test_progress_bar_has_no_nan_eta_and_is_silent_off_a_terminal(capsys, monkeypatch, tmp_path):
-    from xtalk.cli import _Progress
+    from xtalk.cli.progress import Progress
 
-    bar = _Progress("check", "points")  # default: only on a terminal; capsys's stderr is none
+    bar = Progress("check", "points")  # default: only on a terminal; capsys's stderr is none
     bar(0, 4)
     bar(2, 4)
     bar.close()
     assert capsys.readouterr().err == ""
-    bar = _Progress("check", "points", True)
+    bar = Progress("check", "points", True)
     bar(1, 4)  # the first report has no rate yet: no ETA rather than "ETA nan"
     first = capsys.readouterr().err
     bar(3, 4)

@@ -35,7 +35,7 @@ def _documented(doc: str) -> set[str] | None:
 
 
 def _public_callables(module_name: str):
-    module = importlib.import_module(f"xtalk.{module_name}")
+    module = importlib.import_module(f"xtalk.{xtalk._MODULES[module_name]}")
     for name in module.__all__:
         obj = getattr(module, name)
         if inspect.isfunction(obj) and obj.__module__ == module.__name__:
@@ -56,7 +56,7 @@ def test_every_module_has_all():
     for module_name in xtalk._MODULES:
         if module_name in ELSEWHERE:
             continue
-        module = importlib.import_module(f"xtalk.{module_name}")
+        module = importlib.import_module(f"xtalk.{xtalk._MODULES[module_name]}")
         assert isinstance(getattr(module, "__all__", None), list), f"xtalk.{module_name} has no __all__"
         missing = [n for n in module.__all__ if not hasattr(module, n)]
         assert not missing, f"xtalk.{module_name}.__all__ lists undefined names {missing}"

@@ -45,6 +45,7 @@ imports only from its own layer or a lower one:
 
   - ``measurement``: measured FRFs (CSV, UFF 58), ``Measurement.to_frd``.
   - ``paper``: the paper's published tables.
+  - ``chunks``: the chunk store that lets a long study resume.
 
 - ``analysis``: what is computed from a model (data in, frozen dataclasses out).
 
@@ -106,6 +107,7 @@ _MODULES: dict[str, str] = {
     "effects": "machine.effects",
     "model": "machine.model",
     "validate": "machine.validate",
+    "chunks": "io.chunks",
     "measurement": "io.measurement",
     "paper": "io.paper",
     "budget": "analysis.budget",

@@ -1,0 +1,532 @@
+"""The commands that compute one thing and write it.
+
+``cases``, ``info``, ``bode``, ``crosstalk``, ``modes``, ``frf``, ``calibrate``, ``effects``, ``diagnose``, ``report``,
+``export``; the studies are in :mod:`xtalk.cli.studies`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .common import (
+    _emit,
+    _load,
+    _outdir,
+    _progress,
+    _run_info,
+    _seed,
+)
+
+
+def cmd_cases(args: argparse.Namespace) -> int:
+    """List the case files."""
+    from ..machine import case
+
+    rows = case.available(args.cases_dir)
+    if args.json:
+        listing = [
+            {
+                "name": n,
+                "title": t,
+                "extends": e,
+                "file": str(p),
+                "shipped": p.parent.resolve() == case.CASES_DIR.resolve(),
+            }
+            for n, t, e, p in rows
+        ]
+        print(
+            json.dumps({"cases": listing, "search_path": [str(f) for f in case.search_path(args.cases_dir)]}, indent=2)
+        )
+    else:
+        for n, t, e, p in rows:
+            where = "" if p.parent.resolve() == case.CASES_DIR.resolve() else f"  [{p}]"
+            print(f"{n:<12} {('extends ' + e) if e else '':<16} {t}{where}")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Print parameters, sources and derived quantities."""
+    from ..machine import case
+    from ..output import summary
+
+    if args.keys:
+        for key, spec in case.SCHEMA.items():
+            print(f"{key:<34} [{spec.unit}] {spec.doc}")
+        return 0
+    c = _load(args)
+    data = summary.info(c)
+    f = data["film"]
+    lines = [
+        f"case {c.name}: {c.heading}",
+        f"inherits: {' -> '.join(c.chain)}",
+        f"film: h0 = {f['h0_m'] * 1e6:.1f} um, k = -dW/dh = {f['stiffness_N_per_m']:.4g} N/m per film, "
+        f"p_r/p_s = {f['pressure_ratio']:.3f}, W(h0) = {f['load_N']:.4g} N, beta = {f['beta']:.3f}",
+        f"pitch stiffness about the mass centre = {data['pitch_stiffness_N_m_per_rad']:.4g} N m/rad",
+        f"nominal force (blocked coil, Gamma A_m e_d / R) = {data['nominal_force_N']:.4g} N "
+        f"(the paper quotes {data['paper_force_N']:.0f} N)",
+        "",
+        f"{'key':<34} {'value':>14} {'unit':<8} source",
+    ]
+    for key, p in data["parameters"].items():
+        value = p["value"] if isinstance(p["value"], str) else f"{p['value']:.6g}"
+        lines.append(f"{key:<34} {value:>14} {p['unit']:<8} {p['source']}")
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def _peak_lines(data: dict) -> list[str]:
+    lines = [f"{'channel':<12} {'drive':<5} {'peak [Hz]':>10} {'peak [m/s^2]':>13}"]
+    for key, inp in (("peaks", "e_h"), ("peaks_vertical_drive", "e_v")):
+        for name, p in data[key].items():
+            if p.get("zero_by_symmetry"):
+                lines.append(f"{name:<12} {inp:<5} {'—':>10} {'—':>13}  {p['reason']}")
+            else:
+                lines.append(f"{name:<12} {inp:<5} {p['freq_hz']:>10.2f} {p['accel_mps2']:>13.4f}")
+    return lines
+
+
+def cmd_bode(args: argparse.Namespace) -> int:
+    """Bode plots, paper-style plot and peak table."""
+    from ..output import summary
+
+    c = _load(args)
+    data, arrays = summary.bode(c)
+    out = _outdir(args, c.label)
+    files = []
+    if not args.no_plots:
+        import numpy as np
+
+        from ..output import plots
+
+        lin, omega, h = arrays["lin"], arrays["omega"], arrays["response"]
+        files.append(plots.save(plots.bode_figure(lin, omega, h, c.heading), out / "bode.png"))
+        amps = {n: np.abs(h[:, lin.output(n), lin.input("e_h")]) * data["drive_V"] for n in data["peaks"]}
+        files.append(
+            plots.save(
+                plots.paper_figure(omega, amps, arrays["peaks"], c.heading, data["drive_V"]), out / "acceleration.png"
+            )
+        )
+    data["files"] = [str(f) for f in files]
+    text = [
+        f"case {c.name}: {c.heading}",
+        f"drive e_d = {data['drive_V']:g} V (sine), band {data['band_hz'][0]:g}-{data['band_hz'][1]:g} Hz",
+        *_peak_lines(data),
+    ]
+    text += [f"wrote {f}" for f in files]
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
+def cmd_crosstalk(args: argparse.Namespace) -> int:
+    """Cross-talk transfer function and cross-axis ratio."""
+    from ..output import summary
+
+    c = _load(args)
+    data, arrays = summary.crosstalk_summary(c)
+    out = _outdir(args, c.label)
+    files = []
+    if not args.no_plots:
+        from ..output import plots
+
+        files.append(plots.save(plots.crosstalk_figure(arrays["results"], c.heading), out / "crosstalk.png"))
+    data["files"] = [str(f) for f in files]
+
+    def worst(part: dict, ratio: str) -> str:
+        if part["zero_by_symmetry"]:
+            return f"{ratio}: {part['reason']}"
+        return (
+            f"worst {ratio} = {part['peak_ratio']:.4g} at {part['peak_ratio_freq_hz']:.2f} Hz; "
+            f"above the limit in {_bands(part['exceeds_limit_hz'])}"
+        )
+
+    text = [
+        f"case {c.name}: cross-axis ratio limit {data['limit']:g}",
+        f"horizontal drive: {worst(data, '|a_v_edge|/|a_h_center|')}",
+        f"vertical drive:   {worst(data['vertical_drive'], '|a_h_center|/|a_v_edge|')}",
+        *[f"wrote {f}" for f in files],
+    ]
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
+def _bands(bands: list) -> str:
+    return ", ".join(f"{a:.1f}-{b:.1f} Hz" for a, b in bands) if bands else "no band"
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    """Mode table and mode-shape drawings."""
+    from ..output import summary
+
+    c = _load(args)
+    data, arrays = summary.modes_summary(c)
+    out = _outdir(args, c.label)
+    files = []
+    if not args.no_plots:
+        from ..analysis import frequency
+        from ..output import plots
+
+        plant, ms = arrays["plant"], arrays["modes"]
+        lin = frequency.linearize(plant)
+        band = [m for m in ms if m.oscillatory and m.freq_hz <= c["analysis.fmax"]]
+        pk = frequency.case_peaks(c)
+        defl = {
+            f"forced, e_h at {p.freq_hz:.1f} Hz\n({name} peak)": frequency.deflection(lin, p.omega)[: plant.n_dof]
+            for name, p in pk.items()
+            if not p.zero_by_symmetry
+        }
+        files.append(plots.save(plots.modes_figure(plant, band, defl, c.heading), out / "modes.png"))
+    data["files"] = [str(f) for f in files]
+    lines = [f"case {c.name}: {c.heading}", f"{'f [Hz]':>9} {'zeta':>8}  {'dominant':<11} energy shares"]
+    for m in data["modes"]:
+        shares = ", ".join(f"{k} {v:.2f}" for k, v in sorted(m["energy"].items(), key=lambda kv: -kv[1]) if v > 0.02)
+        lines.append(f"{m['freq_hz']:>9.2f} {m['damping_ratio']:>8.4f}  {m['dominant']:<11} {shares}")
+    for m in data["overdamped"]:
+        lines.append(f"{'real pole':>9} {m['freq_hz']:>8.2f}  {m['dominant']:<11} (overdamped, |lambda|/2pi in Hz)")
+    lines += [f"wrote {f}" for f in files]
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+#: Options of ``xtalk frf`` that only the virtual random test (``--estimate h1``) takes.
+_H1_OPTIONS = ("averages", "level", "resolution", "duration", "sensor_noise")
+
+
+def cmd_frf(args: argparse.Namespace) -> int:
+    """Write the model's FRF, or a virtual random test's H1, as a measurement (CSV or UFF 58)."""
+    from ..analysis import budget, synthetic
+    from ..io import measurement
+    from ..machine import model
+
+    if args.estimate == "h1":
+        return _frf_h1(args)
+    given = [o for o in _H1_OPTIONS if getattr(args, o) is not None]
+    if given:
+        raise InputError(
+            f"--{', --'.join(o.replace('_', '-') for o in given)}: only with --estimate h1 (the virtual random test); "
+            "expected --estimate h1, or no such option for the model's FRF."
+        )
+    if args.magphase and args.csv is None:
+        raise InputError("--magphase applies to --csv only; UFF 58 stores complex data.")
+    if args.binary and args.uff is None:
+        raise InputError("--binary applies to --uff only (binary UFF 58b).")
+    _seed(args.seed)
+    c = _load(args)
+    if not (np.isfinite(args.noise) and args.noise >= 0):
+        raise InputError(f"--noise {args.noise:g}: expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
+    if args.like is not None:
+        given = [o for o in ("fmin", "fmax", "points", "channels") if getattr(args, o) is not None]
+        if given:
+            raise InputError(f"--like takes the grid and channels from {args.like}; drop --{', --'.join(given)}.")
+        like = measurement.load(args.like)
+        omega, channels = like.omega, like.channels
+        fmin, fmax, points = float(like.freq_hz[0]), float(like.freq_hz[-1]), like.omega.size
+    else:
+        fmin = c["analysis.fmin"] if args.fmin is None else args.fmin
+        fmax = c["analysis.fmax"] if args.fmax is None else args.fmax
+        points = int(c["analysis.points"]) if args.points is None else args.points
+        if not (np.isfinite(fmin) and fmin > 0):
+            raise InputError(f"--fmin {fmin:g}: expected a positive frequency in Hz.")
+        if not (np.isfinite(fmax) and fmax > fmin):
+            raise InputError(f"--fmax {fmax:g}: expected a frequency in Hz above --fmin ({fmin:g} Hz).")
+        if points < 2:
+            raise InputError(f"--points {points}: expected an integer of at least 2.")
+        if args.points is not None:
+            budget.check_frequencies("--points", points, args.force_large)
+        channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
+        omega = 2 * np.pi * np.linspace(fmin, fmax, points)
+    name = c.name + (f" (--set {' '.join(args.overrides)})" if args.overrides else "")
+    m = synthetic.synthesize(model.linearize(model.assemble(c)), omega, channels, args.noise, args.seed, case_name=name)
+    path, fmt = _write_measurement(args, m)
+    data = {
+        "case": c.name,
+        "file": str(path),
+        "format": fmt,
+        "channels": list(m.names),
+        "units": list(m.units),
+        "band_hz": [fmin, fmax],
+        "points": points,
+        "noise": args.noise,
+        "seed": args.seed,
+        "source": m.source,
+    }
+    _emit(args, data, f"wrote {path}: {', '.join(m.names)}, {points} points {fmin:g}-{fmax:g} Hz, {m.source}")
+    return 0
+
+
+def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
+    from ..io import measurement
+
+    target = args.csv if args.csv is not None else args.uff
+    Path(target).parent.mkdir(parents=True, exist_ok=True)  # like --out: the folder is created if missing
+    if args.csv is not None:
+        return measurement.write_csv(m, args.csv, form="magphase" if args.magphase else "reim"), "csv"
+    try:
+        return measurement.write_uff(m, args.uff, binary=args.binary), "uff"
+    except ValueError:
+        raise InputError(
+            f"--uff {args.uff}: neighbouring frequencies differ in less than ASCII UFF's 6 significant digits; "
+            "expected a coarser grid (--points or --resolution) or --binary (UFF 58b, full precision)."
+        ) from None
+
+
+def _frf_h1(args: argparse.Namespace) -> int:
+    """``xtalk frf --estimate h1``: H1 and coherence of a virtual random test on the nonlinear model."""
+    from ..analysis import virtualtest
+    from ..io import measurement
+
+    for opt, why in (
+        ("noise", "use --sensor-noise for the virtual test's sensor noise"),
+        ("points", "the lines follow from --resolution"),
+        ("like", "the lines follow from --resolution and --fmin/--fmax"),
+    ):
+        if getattr(args, opt) not in (None, 0.0):
+            raise InputError(
+                f"--{opt} applies to --estimate model only ({why}); expected it dropped with --estimate h1."
+            )
+    if args.magphase and args.csv is None:
+        raise InputError("--magphase applies to --csv only; UFF 58 stores complex data.")
+    if args.binary and args.uff is None:
+        raise InputError("--binary applies to --uff only (binary UFF 58b).")
+    c = _load(args)
+    channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
+    r = virtualtest.random_test(
+        c,
+        channels,
+        level=1.0 if args.level is None else args.level,
+        averages=virtualtest.AVERAGES if args.averages is None else args.averages,
+        resolution=args.resolution,
+        duration=args.duration,
+        fmin=args.fmin,
+        fmax=args.fmax,
+        sensor_noise=0.0 if args.sensor_noise is None else args.sensor_noise,
+        seed=args.seed,
+        force=args.force_large,
+    )
+    m = r.measurement
+    path, fmt = _write_measurement(args, m)
+    data = {
+        "case": c.name,
+        "file": str(path),
+        "format": fmt,
+        "estimate": "h1",
+        "channels": list(m.names),
+        "units": list(m.units),
+        "source": m.source,
+        "virtual_test": r.to_dict(),
+    }
+    d = r.to_dict()
+    text = [
+        f"wrote {path}: {', '.join(m.names)}, {d['points']} lines {m.freq_hz[0]:g}-{m.freq_hz[-1]:g} Hz",
+        f"virtual random test on the nonlinear model: drive {r.drive_rms:.4g} V RMS (level {r.level:g} x drive.level) "
+        f"over {r.band_hz[0]:g}-{r.band_hz[1]:g} Hz on {', '.join(dict.fromkeys(i for _, i in m.channels))} in turn",
+        f"H1 and coherence: {r.averages} averages, Hann, 50 % overlap, resolution {r.resolution:g} Hz, "
+        f"sample rate {r.sample_rate:g} Hz (a DAQ records {r.duration:.4g} s per input)",
+        f"sensor noise {r.sensor_noise:g} of the signal RMS, seed {r.seed}; lowest coherence {d['min_coherence']:.4f}; "
+        f"smallest film gap {r.min_gap * 1e6:.3g} um ({d['min_gap_over_h0']:.0%} of h0, film {r.min_gap_film})",
+    ]
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Fit the free parameters to the paper and optionally store them."""
+    from ..analysis import calibrate
+    from ..machine import case
+
+    path = case.resolve("basic", args.cases_dir) if args.write else None
+    if path is not None and case.is_shipped(path):  # checked before the fit, which takes seconds
+        raise InputError(
+            f"xtalk calibrate --write: {path} is the basic case of the installed package, not a file of yours; "
+            "copy it into a folder of your own and pass that folder with --cases-dir (or run from a source "
+            "checkout, whose cases/ is the project's)."
+        )
+    result = calibrate.calibrate(args.cases_dir)
+    data = {"values": result.values, "rows": result.rows, "cost": result.cost, "nfev": result.nfev, "written": None}
+    if path is not None:
+        case.update_file(path, result.values, calibrate.SOURCE)
+        data["written"] = str(path)
+    lines = ["fitted values (SI):"] + [f"  {k:<34} {v:.6g}" for k, v in result.values.items()]
+    lines += [
+        "",
+        f"{'case':<6} {'channel':<11} {'paper Hz':>9} {'xtalk Hz':>9} {'paper m/s2':>11} {'xtalk m/s2':>11} {'dev %':>7}",
+    ]
+    for r in result.rows:
+        dev = 100 * (r["model_accel_mps2"] / r["paper_accel_mps2"] - 1)
+        lines.append(
+            f"{r['case']:<6} {r['channel']:<11} {r['paper_freq_hz']:>9.1f} {r['model_freq_hz']:>9.2f} "
+            f"{r['paper_accel_mps2']:>11.2f} {r['model_accel_mps2']:>11.3f} {dev:>7.2f}"
+        )
+    lines.append(f"cost {result.cost:.4g} after {result.nfev} evaluations")
+    lines.append(
+        f"wrote {data['written']}"
+        if data["written"]
+        else "not written (use --write to store the values in cases/basic.toml)"
+    )
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def cmd_effects(args: argparse.Namespace) -> int:
+    """List the effect library."""
+    from ..machine import effects as fx
+
+    data = {
+        "effects": [
+            {
+                "id": e.id,
+                "kind": e.kind,
+                "title": e.title,
+                "physics": e.physics,
+                "parameters": {
+                    n: {"unit": p.unit, "default": p.default, "bounds": list(p.bounds), "fitted": p.fit, "doc": p.doc}
+                    for n, p in e.params.items()
+                },
+                "ties": sorted(e.ties),
+            }
+            for e in fx.LIBRARY.values()
+        ]
+    }
+    lines = []
+    for e in fx.LIBRARY.values():
+        lines.append(f"{e.id} ({e.kind}): {e.title}")
+        lines.append(f"    {e.physics}")
+        for n, p in e.params.items():
+            lines.append(
+                f"    effects.{e.id}.{n} [{p.unit}] default {p.default:g}, bounds {p.bounds[0]:g}..{p.bounds[1]:g}"
+                f"{'' if p.fit else ' (not fitted)'}: {p.doc}"
+            )
+        for other, note in e.ties.items():
+            lines.append(f"    may tie with {other}: {note}")
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    """Compare with a measurement, name and validate what explains it, write the updated case."""
+    from ..analysis import budget, diagnose
+    from ..io.paper import measured_path
+    from ..output import plots
+
+    c = _load(args)
+    args.measured = measured_path(args.measured)
+    target = diagnose.load_target(args.measured, args.row, args.noise, args.averages)
+    if target.kind == "peaks":  # every model evaluation searches the peaks on the case's grid
+        budget.check_grid(c, args.force_large, evaluations=budget.DIAGNOSIS_EVALUATIONS)
+    else:  # every model evaluation is an FRF on the measured frequencies
+        budget.check_frequencies(
+            f"--measured {args.measured}: its", target.omega.size, args.force_large, budget.DIAGNOSIS_EVALUATIONS
+        )
+    if args.effects and args.candidates is not None:
+        raise InputError(
+            f"--effects {args.effects} and --candidates {args.candidates} both choose the candidates; expected one."
+        )
+    if args.effects:
+        chosen: str | list[str] = [e.strip() for e in args.effects.split(",") if e.strip()]
+    else:
+        chosen = args.candidates or "all"
+    progress = None if args.json else (lambda text: print(f"  {text}", file=sys.stderr, flush=True))
+    result = diagnose.diagnose(c, target, chosen, progress=progress)
+    out = args.out if args.out is not None else _outdir(args, c.label) / "diagnosis"
+    out.mkdir(parents=True, exist_ok=True)
+    case_path = result.save(out / f"{c.name}_diagnosed.toml")
+    fig = plots.save(
+        plots.diagnosis_figure(diagnose.overlay(result), f"{c.heading}: diagnosis against {target.source}"),
+        out / "diagnosis_overlay.png",
+    )
+    data = diagnose.summary(result, str(case_path))
+    data["run"] = _run_info(args)
+    data["files"] = [str(case_path), str(fig)]
+    summary_path = out / "diagnosis.json"
+    tmp = summary_path.with_name(f".{summary_path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float), encoding="utf-8")
+    tmp.replace(summary_path)
+    data["files"].append(str(summary_path))
+    noise = f"{100 * target.noise:.2f} % per point (log-magnitude s.d.), {target.noise_source}"
+    lines = [
+        f"case {c.name} against {target.source}",
+        f"noise {'(an assumption) ' if target.noise_assumed else ''}{noise}",
+        f"{len(result.candidate_ids)} candidates; hold-out: {result.holdout_why}",
+        "",
+        "comparison:",
+    ]
+    for g in result.initial:
+        where = "" if g.kind == "none" else f" in {diagnose.format_band(g.band_hz)}"
+        lines.append(f"  {g.channel:<16} gap {g.gap_db:6.2f} dB, {g.kind}{where}")
+    lines.append("")
+    for k, s in enumerate(result.steps, 1):
+        hold = "" if s.stand_in is None else f", held-out {s.holdout_gap_before_db:.2f} -> {s.holdout_gap_db:.2f} dB"
+        flags = [f for f, on in (("STAND-IN", s.stand_in), ("AT BOUND", bool(s.at_bound))) if on]
+        lines.append(
+            f"step {k}: {s.effect} ({s.kind}; gap {s.gap_before_db:.2f} -> {s.gap_after_db:.2f} dB{hold}, "
+            f"BIC -{s.delta_bic:.1f}){'  ' + ', '.join(flags) if flags else ''}"
+        )
+        for key, v in s.parameters.items():
+            at = s.values_at_step[key]
+            lines.append(f"         {key} = {v:.4g} {diagnose.unit_of(key)} (final joint fit; {at:.4g} at this step)")
+    for a in result.ambiguous:
+        lines.append(f"ambiguous: {a['note']}")
+    lines += ["", f"verdict: {result.verdict}. {result.verdict_text}"]
+    lines += [f"  remains: {r}" for r in result.remaining]
+    lines += [f"wrote {f}" for f in data["files"]]
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """HTML and PDF report of a case, or the reproduction of the paper."""
+    from ..io.paper import measured_path
+    from ..output import report
+
+    if args.measured is not None:
+        args.measured = measured_path(args.measured)
+    if args.paper:
+        if args.overrides or args.case != "basic":
+            raise InputError(
+                "--case and --set apply to case reports; --paper reports the basic, afl and oft cases as shipped."
+            )
+        rep = report.paper_report(args.cases_dir, args.measured, _progress)
+    else:
+        rep = report.case_report(_load(args), args.measured, _progress)
+    html, pdf = report.write(rep, _outdir(args, rep.name), _progress)
+    data = {
+        "report": rep.name,
+        "html": str(html),
+        "pdf": str(pdf),
+        "sections": [{"title": s.title, "available": s.available, "needs": s.needs} for s in rep.sections],
+        **rep.data,
+    }
+    text = [f"wrote {html}", f"wrote {pdf}"]
+    text += [f"section {s.title!r} is empty: run with {s.needs}" for s in rep.sections if not s.available]
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Export the linear model (.mat, Rattlesnake .npz) or its FRF (.csv)."""
+    from ..output import export
+
+    fmt = args.format
+    if fmt is None:
+        suffix = args.out.suffix.lstrip(".").lower() if args.out is not None else ""
+        if suffix not in export.FORMATS:
+            raise InputError(
+                f"xtalk export: give --format {'|'.join(export.FORMATS)} (or an --out FILE ending in one of them)."
+            )
+        fmt = suffix
+    elif args.out is not None and args.out.suffix.lstrip(".").lower() in export.FORMATS:
+        if args.out.suffix.lstrip(".").lower() != fmt:
+            raise InputError(
+                f"xtalk export: --out {args.out} ends in {args.out.suffix}, but --format is {fmt}; expected an --out "
+                f"ending in .{fmt} (or drop --format: the suffix chooses it)."
+            )
+    c = _load(args)
+    out = args.out if args.out is not None else _outdir(args, c.label) / f"{c.label}.{fmt}"
+    path = export.export(c, fmt, out)
+    _emit(args, {"case": c.name, "format": fmt, "file": str(path)}, f"wrote {path}")
+    return 0

@@ -1,0 +1,204 @@
+"""What the commands share: the case from the options, output folders, the run record, JSON or text out."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+from ..io.chunks import ChunkStore
+from .progress import Progress
+
+REPORTS = Path("reports")
+
+
+def _load(args: argparse.Namespace):
+    from ..analysis import budget
+    from ..machine import case, validate
+
+    c = case.load(args.case, args.cases_dir)
+    overrides = case.parse_set(args.overrides, c)
+    c = c.with_values(overrides, source="--set") if overrides else c
+    validate.require_finite_model(c)
+    budget.check_grid(c, force=getattr(args, "force_large", False))
+    args.loaded_case = c  # what _emit and _outdir describe: the case as computed, overrides included
+    return c
+
+
+def _seed(seed: int) -> None:
+    if seed < 0:
+        raise InputError(f"--seed {seed}: expected a non-negative integer (numpy's default_rng seed), e.g. --seed 0.")
+
+
+def _path_error(option: str, path: Path, exc: OSError) -> InputError:
+    return InputError(f"{option} {path}: {exc.strerror or exc}; expected a usable path (each name under 255 bytes).")
+
+
+def _existing_ancestor(option: str, path: Path) -> Path:
+    """The nearest folder above ``path`` (or ``path`` itself) that exists, checked to be writable."""
+    probe = path
+    while True:
+        try:
+            if probe.exists():
+                break
+        except OSError as exc:  # ENAMETOOLONG and the like
+            raise _path_error(option, path, exc) from None
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe != path and not probe.is_dir():
+        raise InputError(f"{option} {path}: {probe} is a file, not a folder; expected a path under a folder.")
+    folder = probe if probe.is_dir() else probe.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(
+            f"{option} {path}: cannot write into {folder} (permission denied); expected a writable folder."
+        )
+    return probe
+
+
+def _file_name(text: str) -> Path:
+    """An output file option: a path that names a file (``Path`` would drop a trailing ``/``)."""
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} ends with a path separator; expected a file name such as reports/m.csv"
+        )
+    return Path(text)
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse an output path that cannot be written before anything is computed (nothing is lost)."""
+    files = [(f"--{o}", getattr(args, o)) for o in ("csv", "uff") if getattr(args, o, None) is not None]
+    out = getattr(args, "out", None)
+    if out is not None and args.command == "export":
+        files.append(("--out", out))
+    elif out is not None:
+        if _existing_ancestor("--out", out) == out and not out.is_dir():
+            raise InputError(f"--out {out}: is an existing file; expected a folder (created if missing).")
+    for option, path in files:
+        if _existing_ancestor(option, path) == path and path.is_dir():
+            raise InputError(f"{option} {path}: is a folder; expected a file name.")
+
+
+def _outdir(args: argparse.Namespace, label: str) -> Path:
+    """The output folder: ``--out``, else ``reports/<label>/`` (the case name plus its overrides)."""
+    out = args.out if args.out is not None else REPORTS / label
+    args.run_dir = out  # where _emit records the case as computed, if the command wrote files there
+    return out
+
+
+def _write_run_case(c, out: Path) -> Path:
+    """Write ``<out>/<label>.toml``: the case as computed, so ``--case`` on that file repeats the run exactly."""
+    from ..machine import case as case_mod
+
+    path = out / f"{c.label}.toml"
+    origin = Path(c.chain[-1])
+    extends = (
+        origin.stem if case_mod.is_shipped(origin) or origin.parent.resolve() == case_mod.CASES_DIR.resolve() else None
+    )
+    if extends is None:
+        extends = os.path.relpath(origin.resolve(), out.resolve())
+    lines = [
+        f"title = {json.dumps(c.heading, ensure_ascii=False)}",
+        f"extends = {json.dumps(extends)}",
+        "",
+    ]
+    sections: dict[str, list[str]] = {}
+    for key, shown in c.overrides:
+        head, _, name = key.rpartition(".")
+        v = c.values[key]
+        number, _, unit = shown.partition(" ")
+        if not isinstance(v.si, str) and float(number) * case_mod.UNITS[v.unit].get(unit, 1.0) != v.si:
+            number, unit = repr(v.si), v.unit  # the rounded display would not repeat the run exactly
+        if isinstance(v.si, str):
+            entry = f'{{ value = {json.dumps(v.si)}, source = "--set on the command line" }}'
+        else:
+            entry = f'{{ value = {number}, unit = {json.dumps(unit or v.unit)}, source = "--set on the command line" }}'
+        sections.setdefault(head, []).append(f"{name} = {entry}")
+    for head, entries in sections.items():
+        lines += [f"[{head}]", *entries, ""]
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text("\n".join(lines), encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def _run_info(args: argparse.Namespace) -> dict | None:
+    """What a JSON output was computed with: xtalk version, case, overrides, effective values [SI]."""
+    from .. import __version__
+
+    c = getattr(args, "loaded_case", None)
+    if c is None:
+        return None
+    return {
+        "xtalk_version": __version__,
+        "case": c.name,
+        "case_file": Path(c.chain[-1]).name,
+        "overrides": {key: shown for key, shown in c.overrides},
+        "parameters": {key: v.si for key, v in c.values.items()},
+    }
+
+
+def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
+    c, out = getattr(args, "loaded_case", None), getattr(args, "run_dir", None)
+    if c is not None and c.overrides and out is not None and data.get("files"):
+        written = str(_write_run_case(c, out))
+        data["files"] = [*data["files"], written]
+        text += f"\nwrote {written} (the case as computed: --case {written} repeats this run)"
+    if args.json:
+        run = data.get("run") or _run_info(args)
+        print(json.dumps({**data, "run": run} if run else data, indent=2, default=float))
+    else:
+        print(text)
+
+
+def _progress(message: str) -> None:
+    print(f"xtalk report: {message}", file=sys.stderr, flush=True)
+
+
+def _numbers(option: str, text: str) -> list[float]:
+    values = []
+    for part in text.split(","):
+        try:
+            v = float(part)
+        except ValueError:
+            v = float("nan")
+        if not (v > 0 and v < float("inf")):
+            raise InputError(
+                f"{option}: {part.strip()!r} is not a positive number; expected comma-separated positive numbers, "
+                f"e.g. {option} 1,5,10."
+            )
+        values.append(v)
+    return values
+
+
+def _interrupted(bar: Progress, store: ChunkStore) -> int:
+    """Ctrl-C during a study: say what is kept and how to resume; exit code 130."""
+    bar.close()
+    kept = len(list(store.folder.glob("chunk_*.npz")))
+    print(
+        f"xtalk: interrupted; {kept} finished chunks are kept in {store.folder}; run the same command again to resume.",
+        file=sys.stderr,
+    )
+    return 130
+
+
+def _write_csv(frame, path: Path) -> Path:
+    import os
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    frame.to_csv(tmp, index=False)
+    os.replace(tmp, path)
+    return path
+
+
+def _si(value: float, unit: str) -> str:
+    return f"{value:.4g} {unit}"
+
+
+def _progress_enabled(args: argparse.Namespace) -> bool | None:
+    return args.progress  # None: when stderr is a terminal

@@ -1,0 +1,373 @@
+"""The studies, run in resumable chunks with a progress bar: check, sweep, montecarlo."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ..errors import InputError
+from ..io.chunks import ChunkStore
+from .common import (
+    _emit,
+    _interrupted,
+    _load,
+    _numbers,
+    _outdir,
+    _progress_enabled,
+    _seed,
+    _si,
+    _write_csv,
+)
+from .progress import Progress
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Nonlinear check: steady-state sine response of the full Eq. (2) films against the linear model."""
+    from ..analysis import budget, timedomain
+
+    c = _load(args)
+    band = (c["analysis.fmin"], c["analysis.fmax"])
+    if args.freqs is not None:
+        if args.fmin is not None or args.fmax is not None or args.points is not None:
+            raise InputError("check: give either --freqs or --fmin/--fmax/--points, not both.")
+        freqs = _numbers("--freqs", args.freqs)
+        outside = [f for f in freqs if not band[0] <= f <= band[1]]
+        if outside:
+            raise InputError(
+                f"--freqs: {', '.join(f'{f:g}' for f in outside)} Hz outside the analysis band {band[0]:g}-{band[1]:g} Hz; "
+                "expected frequencies in the band (widen it with --set analysis.fmin=... / analysis.fmax=...)."
+            )
+    else:
+        fmin = c["analysis.fmin"] if args.fmin is None else args.fmin
+        fmax = c["analysis.fmax"] if args.fmax is None else args.fmax
+        points = 30 if args.points is None else args.points
+        if not (0 < fmin < fmax < float("inf")) or points < 1:
+            raise InputError(
+                f"check: expected 0 < --fmin < --fmax and --points >= 1, got fmin={fmin:g} Hz, fmax={fmax:g} Hz, "
+                f"points={points}."
+            )
+        if not (band[0] <= fmin and fmax <= band[1]):
+            raise InputError(
+                f"check: --fmin/--fmax {fmin:g}-{fmax:g} Hz reach outside the analysis band {band[0]:g}-{band[1]:g} Hz; "
+                "expected a range in the band (widen it with --set analysis.fmin=... / analysis.fmax=...)."
+            )
+        budget.check_points(
+            f"check --points {points}", points * len(_numbers("--levels", args.levels)), args.force_large
+        )
+        freqs = list(np.linspace(fmin, fmax, points)) if points > 1 else [fmin]
+    levels = _numbers("--levels", args.levels)
+    budget.check_points(
+        f"check: {len(freqs)} frequencies x {len(set(levels))} levels", len(freqs) * len(set(levels)), args.force_large
+    )
+    spot_at = None
+    if args.at is not None:
+        at = _numbers("--at", args.at)
+        if len(at) != 2:
+            raise InputError(f"--at: expected FREQ_HZ,LEVEL (two positive numbers), got {args.at!r}.")
+        spot_at = (at[0], at[1])
+    total = len(freqs) * len(set(levels))
+    bar = Progress("check", "points", False if args.no_progress or total <= 1 else None)
+    try:
+        result = timedomain.check(c, freqs, levels, drive_input=args.drive, spot_at=spot_at, progress=bar)
+    finally:
+        bar.close()
+    data = result.to_dict()
+    out = _outdir(args, c.label)
+    files = []
+    if not args.no_plots:
+        from ..machine import model
+        from ..output import plots
+
+        files.append(plots.save(plots.check_error_figure(result), out / "check_error.png"))
+        files.append(plots.save(plots.check_envelope_figure(result), out / "check_envelope.png"))
+        if result.spot is not None:
+            plant = model.assemble(c)
+            point = result.at(result.spot.freq_hz, result.spot.level)
+            history = timedomain.time_history(result, plant, point)
+            files.append(plots.save(plots.check_time_figure(history, c.heading), out / "check_time.png"))
+    data["files"] = [str(f) for f in files]
+    h0 = result.h0
+    lines = [
+        f"case {c.name}: nonlinear check, sine drive "
+        f"{'e_h and e_v (in phase)' if result.drive_input == 'both' else result.drive_input} = level x {result.e_d:g} V, "
+        f"contact threshold {result.contact_fraction * h0 * 1e6:.2g} um ({100 * result.contact_fraction:g} % of "
+        f"h0 = {h0 * 1e6:.3g} um)",
+        "error: | |nonlinear| - |linear| | / |linear| of the amplitude at the drive frequency; "
+        "h3: 3rd harmonic / fundamental",
+        f"{'f [Hz]':>8} {'level':>6} {'err a_h [%]':>11} {'err a_v [%]':>11} {'h3 a_h [%]':>10} {'h3 a_v [%]':>10} "
+        f"{'min gap [um]':>12}  note",
+    ]
+    for p in result.points:
+        if p.converged and not p.contact:
+            e, hr = p.error, p.harmonic_ratio
+            lines.append(
+                f"{p.freq_hz:>8.2f} {p.level:>6g} {100 * e['a_h_center']:>11.3f} {100 * e['a_v_edge']:>11.3f} "
+                f"{100 * hr['a_h_center'][1]:>10.3f} {100 * hr['a_v_edge'][1]:>10.3f} {p.min_gap_m * 1e6:>12.2f}"
+            )
+        else:
+            note = "film contact" if p.contact else f"no steady state ({p.method})"
+            if not p.solved and p.contact:
+                note = "film contact (above the contact level)"
+            gap = f"{p.min_gap_m * 1e6:>12.2f}" if np.isfinite(p.min_gap_m) else f"{'-':>12}"
+            lines.append(f"{p.freq_hz:>8.2f} {p.level:>6g} {'-':>11} {'-':>11} {'-':>10} {'-':>10} {gap}  {note}")
+    for f, level in result.contacts:
+        pts = result.by_frequency(f)
+        hit = next(p for p in pts if p.contact and p.solved)
+        below = [p.level for p in pts if p.converged and not p.contact]
+        detail = f"film {hit.min_gap_film}" if hit.min_gap_film else "a film"
+        detail += f" gap below {result.contact_fraction * h0 * 1e6:.2g} um"
+        if below:
+            detail += f"; no contact at level {max(below):g}"
+        lines.append(f"film contact at level {level:g}, frequency {f:g} Hz ({detail})")
+    v1, v5 = result.valid_up_to(0.01), result.valid_up_to(0.05)
+    top = f"> {max(result.levels):g}"
+    lines += [
+        "validity envelope: drive level where the amplitude error first passes 1 % and 5 % "
+        f"('{top}': not within the levels checked)",
+        f"{'f [Hz]':>8} {'1 %':>8} {'5 %':>8} {'min gap [um]':>12}",
+    ]
+    for f in result.freqs_hz:
+        gaps = [p.min_gap_m for p in result.by_frequency(f) if np.isfinite(p.min_gap_m)]
+        low = f"< {min(result.levels):g}"  # 0.0: contact (or no steady state) already at the lowest level
+        cells = [f"{top:>8}" if v is None else f"{low:>8}" if v == 0 else f"{v:>8.3g}" for v in (v1[f], v5[f])]
+        lines.append(f"{f:>8.2f} {cells[0]} {cells[1]} {min(gaps) * 1e6:>12.2f}")
+    if result.spot is not None:
+        s = result.spot
+        lines.append(
+            f"spot check at {s.freq_hz:g} Hz, level {s.level:g}: DOP853 over {s.periods} periods stays within "
+            f"{s.deviation:.1e} of the periodic state (fundamental differs by "
+            f"{max(s.fundamental_pct.values()):.1e} %)"
+        )
+    elif spot_at is not None:
+        lines.append(f"no time history at {spot_at[0]:g} Hz, level {spot_at[1]:g}: that point has no steady state")
+    lines += [f"wrote {f}" for f in files]
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Batched parameter map: peaks, cross-axis ratio and natural frequencies on a 1-3 axis grid."""
+    import math
+
+    from ..analysis import budget, sweep
+    from ..machine import case
+
+    c = _load(args)
+    if not args.param:
+        raise InputError("xtalk sweep: no --param given; expected one to three --param dotted.name=start:stop:n.")
+    axes = [sweep.parse_axis(t, force=args.force_large) for t in args.param]
+    n = math.prod(a.values.size for a in axes)
+    budget.check_study(
+        f"--param {' '.join(args.param)} ({n:g} points)",
+        n,
+        len(sweep.METRICS) + len(axes),
+        c["analysis.points"],
+        args.force_large,
+    )
+    sweep.prepare_sweep(c, axes)  # every check before any work
+    names = [a.name for a in axes]
+    along = args.design or ("geometry.force_height" if "geometry.force_height" in names else names[0])
+    if along not in names:
+        raise InputError(f"--design {along!r}: not a swept key; expected one of {names}.")
+    sweep.check_scheduler(args.scheduler)
+    if args.objective not in sweep.METRICS:
+        raise InputError(f"--objective {args.objective!r}: unknown metric; expected one of {list(sweep.METRICS)}.")
+    if args.chunk is not None and args.chunk < 1:
+        raise InputError(f"--chunk {args.chunk}: expected a positive number of points per chunk.")
+    out = _outdir(args, c.label)
+    chunk = args.chunk or sweep.chunk_size(c)
+    from .. import __version__
+
+    spec = {
+        "xtalk": __version__,
+        "study": "sweep",
+        "case": {k: v.si for k, v in c.values.items()},
+        "axes": {a.name: a.values.tolist() for a in axes},
+        "chunk": chunk,
+    }
+    store = ChunkStore(out / "sweep_chunks", spec)
+    bar = Progress("sweep", "points", _progress_enabled(args))
+    try:
+        result = sweep.run_sweep(
+            c, axes, chunk=chunk, scheduler=args.scheduler, progress=bar, on_chunk=store.save, done=store.done
+        )
+    except KeyboardInterrupt:
+        return _interrupted(bar, store)
+    bar.close()
+    files = [_write_csv(result.table(), out / "sweep.csv")]
+    best = sweep.design(c, result, along, args.objective)
+    marks = sweep.paper_marks(c, result.names, args.cases_dir)
+    at_marks = sweep.evaluate(c, result.names, list(marks.values())) if marks else {}
+    if not args.no_plots:
+        from ..output import plots
+
+        files.append(plots.save(plots.sweep_figure(result, best, marks, c.heading), out / "sweep_maps.png"))
+        files.append(plots.save(plots.design_figure(result, best, marks, c.heading), out / "sweep_design.png"))
+    unit = case.SCHEMA[along].unit
+    nom = best.nominal
+    data = {
+        "case": c.name,
+        "axes": [{"name": a.name, "unit": a.unit, "values": a.values.tolist()} for a in axes],
+        "n_points": int(result.points.shape[0]),
+        "chunk": chunk,
+        "metric_units": {k: u for k, (u, _) in sweep.METRICS.items()},
+        "design": {
+            "along": along,
+            "unit": unit,
+            "objective": best.objective,
+            "objective_unit": sweep.METRICS[best.objective][0],
+            "at": nom["at"],
+            "optimum": nom["value"],
+            "objective_at_optimum": nom["objective"],
+            "case_value": nom["case_value"],
+            "objective_at_case_value": nom["case_objective"],
+            "grid_optimum_per_row": {
+                "others": list(best.others),
+                "other_values": best.other_points.tolist(),
+                "best": best.best.tolist(),
+                "objective": best.best_objective.tolist(),
+            },
+        },
+        "paper_cases": {
+            name: {
+                "coordinates": dict(zip(result.names, xy, strict=True)),
+                **{k: float(v[i]) for k, v in at_marks.items()},
+            }
+            for i, (name, xy) in enumerate(marks.items())
+        },
+        "points": result.table().to_dict(orient="records"),
+        "files": [str(f) for f in files],
+    }
+    m = result.metrics
+    at = ", ".join(f"{k} = {v:.4g}" for k, v in nom["at"].items())
+    ou = sweep.METRICS[best.objective][0]
+    text = [
+        f"case {c.name}: sweep of {' x '.join(f'{a.name} ({a.values.size})' for a in axes)} = {data['n_points']} points",
+        f"v_peak (cross-talk peak, a_v_edge under e_h): {m['v_peak_mps2'].min():.4g} to {m['v_peak_mps2'].max():.4g} m/s^2; "
+        f"its frequency {m['v_peak_hz'].min():.2f} to {m['v_peak_hz'].max():.2f} Hz",
+        f"h_peak: {m['h_peak_hz'].min():.2f} to {m['h_peak_hz'].max():.2f} Hz; worst cross-axis ratio up to {m['ratio_peak'].max():.4g}",
+        f"design: {along} minimising {best.objective}{' at ' + at if at else ''}: {_si(nom['value'], unit)} "
+        f"gives {nom['objective']:.4g} {ou} (case value {_si(nom['case_value'], unit)} gives {nom['case_objective']:.4g} {ou})",
+    ]
+    for name, row in data["paper_cases"].items():
+        text.append(
+            f"paper case {name:<5} on the map: v_peak {row['v_peak_mps2']:.4g} m/s^2 at {row['v_peak_hz']:.2f} Hz, "
+            f"h_peak {row['h_peak_mps2']:.4g} m/s^2 at {row['h_peak_hz']:.2f} Hz"
+        )
+    text += [f"wrote {f}" for f in files]
+    store.discard()  # the outputs above are complete: nothing to resume
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    """Tolerance Monte Carlo: distributions, percentile bands and variance-based sensitivity."""
+    from ..analysis import budget, sweep
+
+    _seed(args.seed)
+    c = _load(args)
+    if not args.vary:
+        raise InputError("xtalk montecarlo: no --vary given; expected --vary dotted.name=normal:MEAN:STD (repeatable).")
+    dists = [sweep.parse_distribution(t) for t in args.vary]
+    if args.samples < 1:
+        raise InputError(f"--samples {args.samples}: expected a positive number of samples.")
+    if args.chunk is not None and args.chunk < 1:
+        raise InputError(f"--chunk {args.chunk}: expected a positive number of samples per chunk.")
+    budget.check_study(
+        f"--samples {args.samples}",
+        args.samples,
+        len(sweep.METRICS) + len(dists),
+        c["analysis.points"],
+        args.force_large,
+    )
+    sweep.draw(c, dists, args.samples, args.seed)  # every check before any work
+    sweep.check_scheduler(args.scheduler)
+    out = _outdir(args, c.label)
+    chunk = args.chunk or sweep.chunk_size(c)
+    from .. import __version__
+
+    spec = {
+        "xtalk": __version__,
+        "study": "montecarlo",
+        "case": {k: v.si for k, v in c.values.items()},
+        "vary": [[d.name, d.kind, d.a, d.b] for d in dists],
+        "samples": args.samples,
+        "seed": args.seed,
+        "chunk": chunk,
+    }
+    store = ChunkStore(out / "montecarlo_chunks", spec)
+    bar = Progress("montecarlo", "samples", _progress_enabled(args))
+    try:
+        result = sweep.run_montecarlo(
+            c,
+            dists,
+            args.samples,
+            args.seed,
+            chunk=chunk,
+            scheduler=args.scheduler,
+            progress=bar,
+            on_chunk=store.save,
+            done=store.done,
+        )
+    except KeyboardInterrupt:
+        return _interrupted(bar, store)
+    bar.close()
+    files = [_write_csv(result.table(), out / "montecarlo.csv")]
+    if not args.no_plots:
+        from ..output import plots
+
+        files.append(
+            plots.save(
+                plots.montecarlo_figure(result, c.heading, c["analysis.crosstalk_limit"]), out / "montecarlo.png"
+            )
+        )
+    stats = {}
+    for name, values in result.metrics.items():
+        v = values[np.isfinite(values)]
+        p5, p50, p95 = np.percentile(v, [5, 50, 95]) if v.size else (np.nan,) * 3
+        stats[name] = {
+            "unit": sweep.METRICS[name][0],
+            "nominal": result.nominal[name],
+            "mean": float(v.mean()) if v.size else float("nan"),
+            "std": float(v.std()) if v.size else float("nan"),
+            "p5": float(p5),
+            "p50": float(p50),
+            "p95": float(p95),
+        }
+    data = {
+        "case": c.name,
+        "samples": args.samples,
+        "seed": args.seed,
+        "vary": [{"name": d.name, "kind": d.kind, "a": d.a, "b": d.b} for d in dists],
+        "metrics": stats,
+        "sensitivity_S1": {
+            m: {k: {"S1": s, "conf95": e} for k, (s, e) in v.items()} for m, v in result.sensitivity.items()
+        },
+        "envelope_bin_decades": result.bin_decades,
+        "envelope_clipped_share": result.clipped,
+        "files": [str(f) for f in files],
+    }
+    text = [f"case {c.name}: Monte Carlo, {args.samples} samples (seed {args.seed}) of " + ", ".join(args.vary)]
+    text.append(f"{'metric':<18} {'unit':<6} {'nominal':>10} {'p5':>10} {'p50':>10} {'p95':>10}")
+    for name in (
+        "h_peak_hz",
+        "h_peak_mps2",
+        "v_peak_hz",
+        "v_peak_mps2",
+        "ratio_peak",
+        "mode1_hz",
+        "mode2_hz",
+        "mode3_hz",
+    ):
+        s = stats[name]
+        text.append(
+            f"{name:<18} {s['unit']:<6} {s['nominal']:>10.4g} {s['p5']:>10.4g} {s['p50']:>10.4g} {s['p95']:>10.4g}"
+        )
+    for metric, by_key in result.sensitivity.items():
+        ranked = sorted(by_key.items(), key=lambda kv: -kv[1][0])
+        text.append(f"spread of {metric} driven by: " + ", ".join(f"{k} S1={s:.2f}±{e:.2f}" for k, (s, e) in ranked))
+    text += [f"wrote {f}" for f in files]
+    store.discard()  # the outputs above are complete: nothing to resume
+    _emit(args, data, "\n".join(text))
+    return 0
