@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from xtalk.analysis import frequency, sweep
+from xtalk.analysis import batch, frequency, montecarlo, sweep
 from xtalk.cli import main
 from xtalk.errors import InputError
 from xtalk.machine import case, model
@@ -50,7 +50,7 @@ def test_paper_cases_are_points_of_the_h0_force_height_map(paper_cases):
     for name, c in paper_cases.items():
         p = int(np.flatnonzero(np.all(result.points == np.array(marks[name]), axis=1))[0])
         data, _ = summary.bode(c)
-        for prefix, out, inp in sweep.CHANNELS:
+        for prefix, out, inp in batch.CHANNELS:
             ref = data["peaks" if inp == "e_h" else "peaks_vertical_drive"][out]
             amp = result.metrics[f"{prefix}_peak_mps2"][p]
             if prefix == "vd_h":  # structurally zero: peak location is round-off, amplitude ~0
@@ -62,7 +62,7 @@ def test_paper_cases_are_points_of_the_h0_force_height_map(paper_cases):
         assert result.metrics["ratio_peak"][p] == pytest.approx(ct["peak_ratio"], rel=PEAK_AMP_REL_TOL)
         assert result.metrics["ratio_peak_hz"][p] == ct["peak_ratio_freq_hz"]
         modes, _ = summary.modes_summary(c)
-        for k in range(sweep.N_MODES):
+        for k in range(batch.N_MODES):
             assert result.metrics[f"mode{k + 1}_hz"][p] == pytest.approx(modes["modes"][k]["freq_hz"], rel=MODE_REL_TOL)
     # the study is not a no-op: AFL raises the cross-talk peak x1.6 at the same frequency (paper §5.4)
     ba, af = (int(np.flatnonzero(np.all(result.points == np.array(marks[n]), axis=1))[0]) for n in ("basic", "afl"))
@@ -88,10 +88,10 @@ def test_batched_frf_matches_python_control():
 
     base = case.load("basic").with_values(SMALL)
     points = np.array([[30e-6, -0.01], [45e-6, 0.0078], [90e-6, 0.02]])
-    lins, _ = sweep.build(base, ("bearing.h0", "geometry.force_height"), points)
+    lins, _ = batch.build(base, ("bearing.h0", "geometry.force_height"), points)
     omega = frequency.grid(base)
     chans = [("a_h_center", "e_h"), ("a_v_edge", "e_h"), ("a_v_edge", "e_v")]
-    ours = sweep.frf_batch(lins, omega, chans)
+    ours = batch.frf_batch(lins, omega, chans)
     for p, lin in enumerate(lins):
         ref = control.frequency_response(model.statespace(lin), omega).complex
         for j, (o, i) in enumerate(chans):
@@ -134,7 +134,7 @@ def test_bad_ranges_are_input_errors(text, expected):
 )
 def test_bad_distributions_are_input_errors(text, expected):
     with pytest.raises(InputError, match=expected):
-        sweep.parse_distribution(text)
+        montecarlo.parse_distribution(text)
 
 
 def test_values_outside_the_schema_fail_before_any_work(tmp_path, capsys):
@@ -144,7 +144,7 @@ def test_values_outside_the_schema_fail_before_any_work(tmp_path, capsys):
     with pytest.raises(InputError, match=r"bearing\.inner_radius"):  # a relation between keys
         sweep.prepare_sweep(base, [sweep.parse_axis("bearing.inner_radius=5mm:30mm:3")])
     with pytest.raises(InputError, match="not allowed"):  # a normal tolerance reaching h0 <= 0
-        sweep.draw(base, [sweep.parse_distribution("bearing.h0=normal:10e-6:10e-6")], 1000, 0)
+        montecarlo.draw(base, [montecarlo.parse_distribution("bearing.h0=normal:10e-6:10e-6")], 1000, 0)
     out = tmp_path / "never"
     for argv in (
         ["sweep", "--param", "bearing.h0=90e-6:30e-6:5"],
@@ -175,7 +175,7 @@ def test_dask_local_cluster_gives_the_local_result():
     assert len(info["workers"]) == 2
     assert seen[-1] == 20 and len(seen) == 1 + 4  # 20 points in 4 chunks of <= 6
     np.testing.assert_array_equal(remote.points, local.points)
-    for k in sweep.METRICS:
+    for k in batch.METRICS:
         np.testing.assert_array_equal(remote.metrics[k], local.metrics[k], err_msg=k)
 
 
@@ -184,7 +184,7 @@ def test_interrupted_sweep_resumes_from_its_finished_chunks(tmp_path, capsys, mo
     argv += ["--param", "geometry.force_height=0:10mm:3", "--chunk", "4", "--no-plots", "--no-progress"]
     assert main([*argv, "--out", str(tmp_path / "whole")]) == 0
     calls = {"n": 0}
-    task = sweep._task
+    task = batch._task
 
     def flaky(payload):
         calls["n"] += 1
@@ -192,7 +192,7 @@ def test_interrupted_sweep_resumes_from_its_finished_chunks(tmp_path, capsys, mo
             raise KeyboardInterrupt
         return task(payload)
 
-    monkeypatch.setattr(sweep, "_task", flaky)
+    monkeypatch.setattr(batch, "_task", flaky)
     out = tmp_path / "resumed"
     assert main([*argv, "--out", str(out)]) == 130
     assert "2 finished chunks are kept" in capsys.readouterr().err
@@ -224,16 +224,16 @@ def test_design_puts_the_force_line_through_the_pitch_centre(paper_cases):
 def test_montecarlo_percentiles_are_within_one_histogram_bin(capsys):
     base = case.load("basic").with_values(SMALL)
     dists = [
-        sweep.parse_distribution("bearing.h0=normal:45um:3um"),
-        sweep.parse_distribution("geometry.force_height=uniform:6mm:10mm"),
+        montecarlo.parse_distribution("bearing.h0=normal:45um:3um"),
+        montecarlo.parse_distribution("geometry.force_height=uniform:6mm:10mm"),
     ]
     n = 400
-    mc = sweep.run_montecarlo(base, dists, n, seed=7, chunk=96, percentiles=(5, 50, 95))
-    again = sweep.run_montecarlo(base, dists, n, seed=7, chunk=50)
+    mc = montecarlo.run_montecarlo(base, dists, n, seed=7, chunk=96, percentiles=(5, 50, 95))
+    again = montecarlo.run_montecarlo(base, dists, n, seed=7, chunk=50)
     np.testing.assert_array_equal(mc.samples, again.samples)  # the seed fixes the draw, not the chunking
     np.testing.assert_array_equal(mc.metrics["v_peak_mps2"], again.metrics["v_peak_mps2"])
-    lins, _ = sweep.build(base, mc.names, mc.samples)
-    h = np.abs(sweep.frf_batch(lins, mc.omega, [("a_h_center", "e_h"), ("a_v_edge", "e_h")]))
+    lins, _ = batch.build(base, mc.names, mc.samples)
+    h = np.abs(batch.frf_batch(lins, mc.omega, [("a_h_center", "e_h"), ("a_v_edge", "e_h")]))
     exact = {"a_h_center/e_h": h[:, :, 0], "a_v_edge/e_h": h[:, :, 1], "ratio": h[:, :, 1] / h[:, :, 0]}
     assert mc.clipped == 0
     for curve, values in exact.items():
@@ -241,8 +241,8 @@ def test_montecarlo_percentiles_are_within_one_histogram_bin(capsys):
             ref = np.percentile(values, q, axis=0, method="inverted_cdf")
             err = np.abs(np.log10(mc.envelope[curve][i]) - np.log10(ref))
             assert err.max() <= mc.bin_decades + 1e-12, (curve, q)
-    one = sweep.evaluate(base, mc.names, mc.samples[:3])
-    for k in sweep.METRICS:
+    one = batch.evaluate(base, mc.names, mc.samples[:3])
+    for k in batch.METRICS:
         np.testing.assert_allclose(mc.metrics[k][:3], one[k], rtol=1e-12, err_msg=k)
     # the paper's conclusion, as sensitivity: h0 sets the pitch frequency, the force height does not
     s = mc.sensitivity["v_peak_hz"]
@@ -252,13 +252,13 @@ def test_montecarlo_percentiles_are_within_one_histogram_bin(capsys):
 def test_rbd_fast_recovers_the_indices_of_a_linear_model():
     rng = np.random.default_rng(0)
     dists = (
-        sweep.Distribution("bearing.h0", "normal", 0.0, 1.0),
-        sweep.Distribution("bearing.damping", "normal", 0, 1),
+        montecarlo.Distribution("bearing.h0", "normal", 0.0, 1.0),
+        montecarlo.Distribution("bearing.damping", "normal", 0, 1),
     )
     x = np.stack([d.sample(rng, 4000) for d in dists], axis=1)
     y = 3 * x[:, 0] + x[:, 1]  # S1 = 9/10 and 1/10
-    metrics = dict.fromkeys(sweep.SENSITIVITY_METRICS, y)
-    s = sweep.sensitivity(dists, x, metrics, seed=0)["v_peak_mps2"]
+    metrics = dict.fromkeys(montecarlo.SENSITIVITY_METRICS, y)
+    s = montecarlo.sensitivity(dists, x, metrics, seed=0)["v_peak_mps2"]
     assert s["bearing.h0"][0] == pytest.approx(0.9, abs=S1_ABS_TOL)
     assert s["bearing.damping"][0] == pytest.approx(0.1, abs=S1_ABS_TOL)
 

@@ -63,7 +63,9 @@ imports only from its own layer or a lower one:
   - ``verdict``: stand-ins, plausibility and the verdict of a diagnosis.
   - ``diagnosis_output``: the diagnosis JSON, the updated case file and the overlay data.
   - ``diagnose``: compare with a measurement, name, fit and validate what explains it.
-  - ``sweep``: batched parameter maps, design optimum.
+  - ``batch``: many parameter points at once: batched modal FRF, metrics, chunks, Dask.
+  - ``sweep``: parameter maps, design optimum.
+  - ``montecarlo``: tolerance Monte Carlo and sensitivity indices.
 
 - ``output``: what people look at or take away.
 
@@ -110,6 +112,7 @@ _MODULES: dict[str, str] = {
     "chunks": "io.chunks",
     "measurement": "io.measurement",
     "paper": "io.paper",
+    "batch": "analysis.batch",
     "budget": "analysis.budget",
     "calibrate": "analysis.calibrate",
     "candidates": "analysis.candidates",
@@ -120,6 +123,7 @@ _MODULES: dict[str, str] = {
     "frequency": "analysis.frequency",
     "integrator": "analysis.integrator",
     "modes": "analysis.modes",
+    "montecarlo": "analysis.montecarlo",
     "sweep": "analysis.sweep",
     "synthetic": "analysis.synthetic",
     "timedomain": "analysis.timedomain",

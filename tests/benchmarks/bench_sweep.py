@@ -5,15 +5,15 @@ Monte Carlo; ``--mc 100000`` for a quicker run). Prints, measured side by side i
 
 1. 10,000 grid points (h0 x force height) x 1,000 frequencies, both paper channels (a_h_center
    and a_v_edge under e_h): the batched path (``case.with_values`` + ``model.assemble`` +
-   ``model.linearize`` per point, then ``sweep.frf_batch`` in micro-batches) against a loop that
+   ``model.linearize`` per point, then ``batch.frf_batch`` in micro-batches) against a loop that
    builds the same models, a ``control.ss`` and calls ``control.frequency_response`` per point
-   (``sweep.frf_study``: build and FRF micro-batch by micro-batch).
+   (``batch.frf_study``: build and FRF micro-batch by micro-batch).
    The loop is timed on an evenly spread subset and extrapolated linearly (said in the output).
    Agreement: normwise per channel (max |error| / max |H|) on that subset. Targets (issue 6):
    batched < 5 s, ratio >= 30, agreement <= 1e-9. Also the full ``sweep.run_sweep`` (all metrics).
 2. Cost scaling of ``run_sweep`` with grid points, frequencies and model size (effects add states).
 3. Peak memory (VmHWM of /proc/self/status, each run in a fresh subprocess) of
-   ``sweep.run_montecarlo`` for growing sample counts.
+   ``montecarlo.run_montecarlo`` for growing sample counts.
 """
 
 from __future__ import annotations
@@ -39,15 +39,15 @@ def h0_force_height(n_points: int):
 
 
 def batched_frf(base, names, points, omega, chans) -> tuple[np.ndarray, float, float]:
-    """The batched path (sweep.frf_study: build and FRF micro-batch by micro-batch); (H, total s, build-only s)."""
-    from xtalk.analysis import sweep
+    """The batched path (batch.frf_study: build and FRF micro-batch by micro-batch); (H, total s, build-only s)."""
+    from xtalk.analysis import batch
 
     t0 = time.perf_counter()
-    h = sweep.frf_study(base, names, points, chans, omega)
+    h = batch.frf_study(base, names, points, chans, omega)
     t_total = time.perf_counter() - t0
     t0 = time.perf_counter()
     for s in range(0, points.shape[0], 1000):  # the model building alone, for the breakdown
-        sweep.build(base, names, points[s : s + 1000])
+        batch.build(base, names, points[s : s + 1000])
     return h, t_total, time.perf_counter() - t0
 
 
@@ -98,7 +98,7 @@ def part1(n_points: int, n_freq: int, subset: int, dask: bool) -> None:
     err = float(np.max(np.abs(h[pick] - ref) / np.where(zero, top, scale)))
     print(f"1. {points.shape[0]} grid points x {n_freq} frequencies, channels {chans}, {base.name} case")
     print(
-        f"   batched (sweep.frf_study)           : {t_ours:8.2f} s   best of {len(runs)} runs "
+        f"   batched (batch.frf_study)           : {t_ours:8.2f} s   best of {len(runs)} runs "
         f"({', '.join(f'{r:.2f}' for r in runs)} s); model building alone: {t_build:.2f} s"
     )
     print(
@@ -178,18 +178,18 @@ def peak_rss_mib() -> float:
 
 
 def mc_child(samples: int, n_freq: int) -> None:
-    from xtalk.analysis import sweep
+    from xtalk.analysis import batch, montecarlo
     from xtalk.machine import case
 
     base = case.load("basic").with_values({"analysis.points": n_freq})
     dists = [
-        sweep.parse_distribution("bearing.h0=normal:45um:3um"),
-        sweep.parse_distribution("geometry.force_height=uniform:6mm:10mm"),
-        sweep.parse_distribution("bearing.supply_pressure=normal:3MPa:0.1MPa"),
+        montecarlo.parse_distribution("bearing.h0=normal:45um:3um"),
+        montecarlo.parse_distribution("geometry.force_height=uniform:6mm:10mm"),
+        montecarlo.parse_distribution("bearing.supply_pressure=normal:3MPa:0.1MPa"),
     ]
     rss0 = peak_rss_mib()
     t0 = time.perf_counter()
-    mc = sweep.run_montecarlo(base, dists, samples, seed=1)
+    mc = montecarlo.run_montecarlo(base, dists, samples, seed=1)
     t = time.perf_counter() - t0
     rss = peak_rss_mib()
     print(
@@ -199,7 +199,7 @@ def mc_child(samples: int, n_freq: int) -> None:
                 "seconds": t,
                 "rss_before_MiB": rss0,
                 "peak_rss_MiB": rss,
-                "chunk": sweep.chunk_size(base),
+                "chunk": batch.chunk_size(base),
                 "S1_v_peak_hz_h0": mc.sensitivity["v_peak_hz"]["bearing.h0"][0],
             }
         )
@@ -207,7 +207,7 @@ def mc_child(samples: int, n_freq: int) -> None:
 
 
 def part3(sizes: list[int], n_freq: int) -> None:
-    print(f"3. sweep.run_montecarlo, 3 toleranced keys, {n_freq} frequencies, each in a fresh process")
+    print(f"3. montecarlo.run_montecarlo, 3 toleranced keys, {n_freq} frequencies, each in a fresh process")
     print("   | samples | time [s] | peak RSS [MiB] (before the run, after imports) | chunk |")
     print("   |---|---|---|---|")
     for n in sizes:

@@ -441,7 +441,7 @@ def diagnose(
     -------
     Diagnosis
     """
-    from .sweep import _single_blas_thread
+    from .batch import _single_blas_thread
 
     # thousands of FRFs of a 12-state model: OpenBLAS threads spinning on such small products cost
     # 12x on a busy 2-core machine (measured, tests/benchmarks/bench_diagnose.py)

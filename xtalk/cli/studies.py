@@ -150,7 +150,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """Batched parameter map: peaks, cross-axis ratio and natural frequencies on a 1-3 axis grid."""
     import math
 
-    from ..analysis import budget, sweep
+    from ..analysis import batch, budget, sweep
     from ..machine import case
 
     c = _load(args)
@@ -161,7 +161,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     budget.check_study(
         f"--param {' '.join(args.param)} ({n:g} points)",
         n,
-        len(sweep.METRICS) + len(axes),
+        len(batch.METRICS) + len(axes),
         c["analysis.points"],
         args.force_large,
     )
@@ -170,13 +170,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     along = args.design or ("geometry.force_height" if "geometry.force_height" in names else names[0])
     if along not in names:
         raise InputError(f"--design {along!r}: not a swept key; expected one of {names}.")
-    sweep.check_scheduler(args.scheduler)
-    if args.objective not in sweep.METRICS:
-        raise InputError(f"--objective {args.objective!r}: unknown metric; expected one of {list(sweep.METRICS)}.")
+    batch.check_scheduler(args.scheduler)
+    if args.objective not in batch.METRICS:
+        raise InputError(f"--objective {args.objective!r}: unknown metric; expected one of {list(batch.METRICS)}.")
     if args.chunk is not None and args.chunk < 1:
         raise InputError(f"--chunk {args.chunk}: expected a positive number of points per chunk.")
     out = _outdir(args, c.label)
-    chunk = args.chunk or sweep.chunk_size(c)
+    chunk = args.chunk or batch.chunk_size(c)
     from .. import __version__
 
     spec = {
@@ -198,7 +198,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     files = [_write_csv(result.table(), out / "sweep.csv")]
     best = sweep.design(c, result, along, args.objective)
     marks = sweep.paper_marks(c, result.names, args.cases_dir)
-    at_marks = sweep.evaluate(c, result.names, list(marks.values())) if marks else {}
+    at_marks = batch.evaluate(c, result.names, list(marks.values())) if marks else {}
     if not args.no_plots:
         from ..output import plots
 
@@ -211,12 +211,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         "axes": [{"name": a.name, "unit": a.unit, "values": a.values.tolist()} for a in axes],
         "n_points": int(result.points.shape[0]),
         "chunk": chunk,
-        "metric_units": {k: u for k, (u, _) in sweep.METRICS.items()},
+        "metric_units": {k: u for k, (u, _) in batch.METRICS.items()},
         "design": {
             "along": along,
             "unit": unit,
             "objective": best.objective,
-            "objective_unit": sweep.METRICS[best.objective][0],
+            "objective_unit": batch.METRICS[best.objective][0],
             "at": nom["at"],
             "optimum": nom["value"],
             "objective_at_optimum": nom["objective"],
@@ -241,7 +241,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     }
     m = result.metrics
     at = ", ".join(f"{k} = {v:.4g}" for k, v in nom["at"].items())
-    ou = sweep.METRICS[best.objective][0]
+    ou = batch.METRICS[best.objective][0]
     text = [
         f"case {c.name}: sweep of {' x '.join(f'{a.name} ({a.values.size})' for a in axes)} = {data['n_points']} points",
         f"v_peak (cross-talk peak, a_v_edge under e_h): {m['v_peak_mps2'].min():.4g} to {m['v_peak_mps2'].max():.4g} m/s^2; "
@@ -263,13 +263,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Tolerance Monte Carlo: distributions, percentile bands and variance-based sensitivity."""
-    from ..analysis import budget, sweep
+    from ..analysis import batch, budget, montecarlo
 
     _seed(args.seed)
     c = _load(args)
     if not args.vary:
         raise InputError("xtalk montecarlo: no --vary given; expected --vary dotted.name=normal:MEAN:STD (repeatable).")
-    dists = [sweep.parse_distribution(t) for t in args.vary]
+    dists = [montecarlo.parse_distribution(t) for t in args.vary]
     if args.samples < 1:
         raise InputError(f"--samples {args.samples}: expected a positive number of samples.")
     if args.chunk is not None and args.chunk < 1:
@@ -277,14 +277,14 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     budget.check_study(
         f"--samples {args.samples}",
         args.samples,
-        len(sweep.METRICS) + len(dists),
+        len(batch.METRICS) + len(dists),
         c["analysis.points"],
         args.force_large,
     )
-    sweep.draw(c, dists, args.samples, args.seed)  # every check before any work
-    sweep.check_scheduler(args.scheduler)
+    montecarlo.draw(c, dists, args.samples, args.seed)  # every check before any work
+    batch.check_scheduler(args.scheduler)
     out = _outdir(args, c.label)
-    chunk = args.chunk or sweep.chunk_size(c)
+    chunk = args.chunk or batch.chunk_size(c)
     from .. import __version__
 
     spec = {
@@ -299,7 +299,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     store = ChunkStore(out / "montecarlo_chunks", spec)
     bar = Progress("montecarlo", "samples", _progress_enabled(args))
     try:
-        result = sweep.run_montecarlo(
+        result = montecarlo.run_montecarlo(
             c,
             dists,
             args.samples,
@@ -327,7 +327,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         v = values[np.isfinite(values)]
         p5, p50, p95 = np.percentile(v, [5, 50, 95]) if v.size else (np.nan,) * 3
         stats[name] = {
-            "unit": sweep.METRICS[name][0],
+            "unit": batch.METRICS[name][0],
             "nominal": result.nominal[name],
             "mean": float(v.mean()) if v.size else float("nan"),
             "std": float(v.std()) if v.size else float("nan"),

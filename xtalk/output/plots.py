@@ -816,8 +816,8 @@ def montecarlo_figure(result, title: str, limit: float | None = None, ax: Any = 
 
     Parameters
     ----------
-    result : xtalk.analysis.sweep.MonteCarloResult
-        The Monte Carlo study (:func:`xtalk.analysis.sweep.run_montecarlo`).
+    result : xtalk.analysis.montecarlo.MonteCarloResult
+        The Monte Carlo study (:func:`xtalk.analysis.montecarlo.run_montecarlo`).
     title : str
         Figure title.
     limit : float, optional

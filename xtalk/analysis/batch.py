@@ -1,0 +1,658 @@
+"""Many parameter points at once: the batched modal FRF, the per-point metrics, chunks and schedulers.
+
+Every point of a study is one case (``case.with_values``) built with the project's own
+``model.assemble`` and ``model.linearize``, so whatever the model holds (and any effect added to
+it) is what a sweep evaluates. What is batched is the expensive part: the points of a
+micro-batch are stacked into ``(P, n, n)`` arrays, balanced with the state scaling of the
+study's case (:func:`study_scale`, as :func:`xtalk.analysis.frequency.frf` balances one model) and
+eigen-decomposed in one call; the FRF is a modal sum with one second-order term per conjugate
+pole pair; the golden-section peak refinement of :func:`xtalk.analysis.frequency.peaks`, the cross-axis
+ratio of :func:`xtalk.analysis.frequency.crosstalk` and the lowest natural frequencies are array
+operations over all points at once. No python-control object is built on the hot path. Points
+whose balanced eigenvectors are ill-conditioned (``frequency.MODAL_COND_LIMIT``) fall back to the
+single-case functions, exactly as ``frequency.frf(method="auto")`` does.
+
+Work is split into chunks of points so memory stays bounded (:func:`chunk_size`); chunks run in
+this process or, given a scheduler, on a Dask ``distributed`` cluster (existing engine, not a
+home-made pool). Callers get each finished chunk through ``on_chunk`` (the CLI writes it to disk)
+and may hand finished chunks back through ``done`` to resume an interrupted study.
+
+Units: study values are in their key's SI unit (see ``xtalk.machine.case.SCHEMA``); the metric table is
+the user-facing edge of the analysis, so its frequencies are in Hz (column names carry units).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..machine.case import Case
+from ..machine.model import Linear, assemble, linearize
+from .frequency import MODAL_COND_LIMIT, frf, grid, peaks
+
+__all__ = [
+    "CHANNELS",
+    "CHUNK_BYTES",
+    "FRF_BATCH",
+    "METRICS",
+    "MICRO_BATCH",
+    "N_MODES",
+    "build",
+    "check_scheduler",
+    "chunk_size",
+    "evaluate",
+    "frf_batch",
+    "frf_study",
+    "study_scale",
+]
+
+
+#: Peak channels as (metric prefix, output, input): the paper's two sensors under each drive.
+CHANNELS = (
+    ("h", "a_h_center", "e_h"),
+    ("v", "a_v_edge", "e_h"),
+    ("vd_h", "a_h_center", "e_v"),
+    ("vd_v", "a_v_edge", "e_v"),
+)
+
+
+#: Number of lowest natural frequencies reported per point.
+N_MODES = 3
+
+
+#: Every per-point metric: name -> (unit, meaning). The table columns of a sweep and of a Monte Carlo run.
+METRICS: dict[str, tuple[str, str]] = {
+    "h_peak_hz": ("Hz", "peak frequency of a_h_center under horizontal drive e_h"),
+    "h_peak_mps2": ("m/s^2", "peak of a_h_center under e_h at the drive level"),
+    "v_peak_hz": ("Hz", "peak frequency of a_v_edge under e_h (the cross-talk peak)"),
+    "v_peak_mps2": ("m/s^2", "peak of a_v_edge under e_h at the drive level (the cross-talk peak)"),
+    "vd_h_peak_hz": ("Hz", "peak frequency of a_h_center under vertical drive e_v"),
+    "vd_h_peak_mps2": ("m/s^2", "peak of a_h_center under e_v at the drive level"),
+    "vd_v_peak_hz": ("Hz", "peak frequency of a_v_edge under e_v"),
+    "vd_v_peak_mps2": ("m/s^2", "peak of a_v_edge under e_v at the drive level"),
+    "ratio_peak": ("1", "worst cross-axis ratio |a_v_edge|/|a_h_center| under e_h on the analysis grid"),
+    "ratio_peak_hz": ("Hz", "frequency of the worst cross-axis ratio under e_h"),
+    "vd_ratio_peak": ("1", "worst cross-axis ratio |a_h_center|/|a_v_edge| under e_v on the analysis grid"),
+    "vd_ratio_peak_hz": ("Hz", "frequency of the worst cross-axis ratio under e_v"),
+    **{
+        f"mode{k + 1}_hz": ("Hz", f"natural frequency |lambda|/2pi of the {k + 1}. lowest oscillatory mode")
+        for k in range(N_MODES)
+    },
+}
+
+
+#: Default memory budget of one chunk [bytes].
+CHUNK_BYTES = 2**27
+
+
+#: Points evaluated together inside a chunk: small enough for the (P, n_omega, n_states) complex
+#: arrays to stay in cache (measured fastest at 32-64 points with 1000 frequencies) [1].
+MICRO_BATCH = 48
+
+
+#: Points whose (n_omega, n_poles) arrays the modal sum handles at once: smaller than the micro
+#: batch so its scratch arrays stay in cache (8-16 measured ~20 % faster than 48) [1].
+FRF_BATCH = 12
+
+
+def _single_blas_thread():
+    """Limit BLAS to one thread (threadpoolctl, the standard switch).
+
+    The stacked 12x12 products lose 50-100x to OpenBLAS threads spinning on a busy 2-core machine
+    (measured). The controller, which scans the loaded libraries (about 1.5 ms), is made once.
+    """
+    return _threadpools().limit(limits=1, user_api="blas")
+
+
+@functools.cache
+def _threadpools():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _balance_scale(a: np.ndarray) -> np.ndarray:
+    from scipy.linalg import matrix_balance
+
+    _, (scale, _) = matrix_balance(a, permute=False, separate=True)
+    return scale
+
+
+@dataclass(frozen=True)
+class _Modal:
+    """Batched modal data of P models: poles, residues of selected channels, feed-through."""
+
+    lam: np.ndarray  # (P, n) poles [rad/s]
+    res: np.ndarray  # (P, n, m) residues of the m channels
+    d: np.ndarray  # (P, m)
+    ok: np.ndarray  # (P,) modal form well-conditioned
+
+
+def _modal(lins: Sequence[Linear], channels: Sequence[tuple[str, str]], scale: np.ndarray | None = None) -> _Modal:
+    shapes = {lin.A.shape for lin in lins}
+    if len(shapes) != 1:
+        raise ValueError(
+            f"sweep: the points' models differ in size {sorted(shapes)}; sweep one model structure at a time"
+        )
+    a = np.stack([lin.A for lin in lins])
+    lin0 = lins[0]
+    outs = [lin0.output(o) for o, _ in channels]
+    ins = [lin0.input(i) for _, i in channels]
+    b = np.stack([lin.B for lin in lins])[:, :, ins]  # (P, n, m): the input of each channel
+    c = np.stack([lin.C for lin in lins])[:, outs, :]  # (P, m, n): the output of each channel
+    d = np.stack([lin.D for lin in lins])[:, outs, ins]  # (P, m)
+    if scale is None:
+        scale = _balance_scale(lin0.A)
+    a_bal = a / scale[None, :, None] * scale[None, None, :]
+    lam, v = np.linalg.eig(a_bal)
+    vinv = np.linalg.inv(v)
+    cond = np.linalg.norm(v, 1, axis=(1, 2)) * np.linalg.norm(vinv, 1, axis=(1, 2))
+    cv = (c * scale[None, None, :]) @ v  # (P, m, n)
+    wb = vinv @ (b / scale[None, :, None])  # (P, n, m)
+    res = np.swapaxes(cv, 1, 2) * wb  # (P, n, m): residue of mode k in channel j
+    return _Modal(lam, res, d, np.isfinite(cond) & (cond <= MODAL_COND_LIMIT))
+
+
+class _Work:
+    """Scratch arrays reused from one micro-batch to the next (per call, never shared).
+
+    Fresh multi-megabyte arrays are mmap-ed and page-faulted in on every batch; on this VM that
+    cost 3-4x the arithmetic (measured ~5400 faults per 48-point batch), so the hot path writes
+    into buffers that live for a whole chunk.
+    """
+
+    def __init__(self) -> None:
+        self.buffers: dict[str, np.ndarray] = {}
+
+    def __call__(self, name: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
+        arr = self.buffers.get(name)
+        if arr is None or arr.shape != shape or arr.dtype != dtype:
+            arr = self.buffers[name] = np.empty(shape, dtype)
+        return arr
+
+
+def _modal_frf(m: _Modal, omega: np.ndarray, ws: _Work | None = None) -> np.ndarray:
+    """H[p, k, channel] at angular frequencies omega [rad/s] from the modal data.
+
+    A real model's complex poles come in conjugate pairs with conjugate residues, so a pair is
+    summed as one second-order term ``(a + j omega b) / (|lambda|^2 - omega^2 - 2 j omega Re lambda)``
+    with ``a = -2 Re(r conj(lambda))``, ``b = 2 Re(r)``; a real pole as ``(a + j omega b) /
+    (lambda^2 + omega^2)`` with ``a = -lambda r``, ``b = -r``. That is one reciprocal per pair, in
+    real arithmetic, and one product for all channels (``[a | b]`` stacked). A batch whose points
+    differ in their number of real poles uses the plain modal sum. With a workspace ``ws`` the
+    result lives in its buffer (valid until the workspace's next use).
+    """
+    lam, res = m.lam, m.res
+    up, real = lam.imag > 0, lam.imag == 0
+    n_up, n_re = up.sum(axis=1), real.sum(axis=1)
+    if lam.shape[0] == 0 or np.any(n_up != n_up[0]) or np.any(n_re != n_re[0]) or 2 * n_up[0] + n_re[0] != lam.shape[1]:
+        return (1.0 / (1j * omega[None, :, None] - lam[:, None, :])) @ res + m.d[:, None, :]
+    ws = ws or _Work()
+    order = np.argsort(np.where(up, 0, np.where(real, 1, 2)), axis=1, kind="stable")
+    nu, nt = int(n_up[0]), int(n_up[0] + n_re[0])  # the upper-half poles, then the real ones
+    lam = np.take_along_axis(lam, order, axis=1)[:, :nt]
+    res = np.take_along_axis(res, order[:, :, None], axis=1)[:, :nt]
+    lu, ru, lr, rr = lam[:, :nu], res[:, :nu], lam[:, nu:].real, res[:, nu:].real
+    (n_pts, nm), n_w = res.shape[::2], omega.size
+    coef = np.empty((n_pts, nt, 2 * nm), complex)  # small: (P, nt, 2m)
+    coef[:, :nu, :nm] = -2 * (ru * np.conj(lu)[:, :, None]).real
+    coef[:, :nu, nm:] = 2 * ru.real
+    coef[:, nu:, :nm] = -lr[:, :, None] * rr
+    coef[:, nu:, nm:] = -rr
+    w2 = (omega * omega)[None, :, None]
+    h = ws("h", (n_pts, n_w, nm), complex)
+    step = min(n_pts, FRF_BATCH)
+    den = ws("den", (step, n_w, nt))  # real part of the denominator
+    nim = ws("nim", (step, n_w, nt))  # minus its imaginary part (zero for real poles)
+    inv = ws("inv", (step, n_w, nt))
+    tmp = ws("tmp", (step, n_w, nt))
+    g = ws("g", (step, n_w, nt), complex)
+    x = ws("x", (step, n_w, 2 * nm), complex)
+    for s in _chunks(n_pts, step):
+        q = s.stop - s.start  # the last sub-batch may be shorter: views of the buffers
+        d_, n_, i_, t_, g_, x_ = den[:q], nim[:q], inv[:q], tmp[:q], g[:q], x[:q]
+        np.subtract((np.abs(lu[s]) ** 2)[:, None, :], w2, out=d_[:, :, :nu])
+        np.add((lr[s] * lr[s])[:, None, :], w2, out=d_[:, :, nu:])
+        np.multiply((2 * omega)[None, :, None], lu[s].real[:, None, :], out=n_[:, :, :nu])
+        n_[:, :, nu:] = 0.0
+        np.multiply(d_, d_, out=i_)
+        np.multiply(n_, n_, out=t_)
+        i_ += t_
+        np.reciprocal(i_, out=i_)
+        np.multiply(d_, i_, out=g_.real)
+        np.multiply(n_, i_, out=g_.imag)
+        np.matmul(g_, coef[s], out=x_)
+        np.multiply(x_[:, :, nm:], (1j * omega)[None, :, None], out=h[s])
+        h[s] += x_[:, :, :nm]
+    h += m.d[:, None, :]
+    return h
+
+
+def frf_batch(
+    lins: Sequence[Linear], omega: np.ndarray, channels: Sequence[tuple[str, str]], scale: np.ndarray | None = None
+) -> np.ndarray:
+    """FRF of many linear models on one grid, batched: H[point, k, channel].
+
+    The models are processed in micro-batches of :data:`MICRO_BATCH`. Every model is balanced
+    with one diagonal state scaling (``scale``; default that of the first model,
+    ``scipy.linalg.matrix_balance``), so a point's result does not depend on which other points
+    share its batch; a point whose scaled eigenvectors are still ill-conditioned falls back to
+    the exact solve.
+
+    Parameters
+    ----------
+    lins : sequence of Linear
+        Models of the same structure (same states, inputs, outputs).
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    channels : sequence of (output, input)
+        Channels to evaluate, e.g. ``[("a_h_center", "e_h"), ("a_v_edge", "e_h")]``.
+    scale : numpy.ndarray, optional
+        Diagonal state scaling of the balancing [state units]; default from the first model.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape (n_points, n_omega, n_channels) [output unit / input unit].
+
+    """
+    omega = np.asarray(omega, dtype=float)
+    scale = _balance_scale(lins[0].A) if scale is None else scale
+    h = np.empty((len(lins), omega.size, len(channels)), complex)
+    ws = _Work()
+    with _single_blas_thread():
+        for s in _chunks(len(lins), MICRO_BATCH):
+            m = _modal(lins[s], channels, scale)
+            h[s] = _modal_frf(m, omega, ws)
+            for p in np.flatnonzero(~m.ok) + s.start:  # near-defective: the exact solve, as frequency.frf does
+                full = frf(lins[p], omega, method="solve")
+                h[p] = np.stack([full[:, lins[p].output(o), lins[p].input(i)] for o, i in channels], axis=-1)
+    return h
+
+
+def frf_study(
+    base: Case,
+    names: Sequence[str],
+    values: np.ndarray,
+    channels: Sequence[tuple[str, str]],
+    omega: np.ndarray | None = None,
+) -> np.ndarray:
+    """FRF of every point of a study: each built by ``with_values`` + ``assemble`` + ``linearize``.
+
+    Points are built and evaluated micro-batch by micro-batch (:data:`MICRO_BATCH`) into one
+    output array, balanced with :func:`study_scale`; memory beyond the output is one micro-batch.
+
+    Parameters
+    ----------
+    base : Case
+        Case every point starts from.
+    names : sequence of str
+        Dotted keys varied.
+    values : numpy.ndarray
+        Shape (n_points, len(names)) [SI].
+    channels : sequence of (output, input)
+        Channels to evaluate.
+    omega : numpy.ndarray, optional
+        Angular frequencies [rad/s]; default the case's analysis grid.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape (n_points, n_omega, n_channels) [output unit / input unit].
+
+    """
+    omega = grid(base) if omega is None else np.asarray(omega, dtype=float)
+    values = np.atleast_2d(np.asarray(values, dtype=float))
+    scale = study_scale(base)
+    h = np.empty((values.shape[0], omega.size, len(channels)), complex)
+    ws = _Work()
+    for s in _chunks(values.shape[0], MICRO_BATCH):
+        lins, _ = build(base, names, values[s])
+        with _single_blas_thread():
+            m = _modal(lins, channels, scale)
+            h[s] = _modal_frf(m, omega, ws)
+        for p in np.flatnonzero(~m.ok):  # near-defective: the exact solve, as frequency.frf does
+            full = frf(lins[p], omega, method="solve")
+            h[s.start + p] = np.stack([full[:, lins[p].output(o), lins[p].input(i)] for o, i in channels], axis=-1)
+    return h
+
+
+def _golden(m: _Modal, omega: np.ndarray, mag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised copy of ``frequency._refine`` for every point and channel: (omega_peak, |H|_peak)."""
+
+    def f(w: np.ndarray) -> np.ndarray:  # w (P, m) -> |H| (P, m), modal sum at one frequency per channel
+        g = 1.0 / (1j * w[:, None, :] - m.lam[:, :, None])  # (P, n, m)
+        return np.abs(np.sum(g * m.res, axis=1) + m.d)
+
+    k = np.argmax(mag, axis=1)  # (P, m)
+    kmax = omega.size - 1
+    a, b = omega[np.maximum(k - 1, 0)], omega[np.minimum(k + 1, kmax)]
+    gr = (np.sqrt(5) - 1) / 2
+    c, d = b - gr * (b - a), a + gr * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(40):
+        left = fc > fd
+        # left: b, d, fd = d, c, fc ; c = b - g (b - a)   else: a, c, fc = c, d, fd ; d = a + g (b - a)
+        a_new = np.where(left, a, c)
+        b_new = np.where(left, d, b)
+        c_new = np.where(left, b_new - gr * (b_new - a_new), d)
+        d_new = np.where(left, c, a_new + gr * (b_new - a_new))
+        fc_old, fd_old = fc, fd
+        a, b, c, d = a_new, b_new, c_new, d_new
+        probe = f(np.where(left, c, d))
+        fc = np.where(left, probe, fd_old)
+        fd = np.where(left, fc_old, probe)
+    w = (a + b) / 2
+    fw = f(w)
+    grid_mag = np.take_along_axis(mag, k[:, None, :], axis=1)[:, 0, :]
+    grid_w = omega[k]
+    refined = (fw > grid_mag) | ((fw == grid_mag) & (w > grid_w))
+    return np.where(refined, w, grid_w), np.where(refined, fw, grid_mag)
+
+
+def _metrics(
+    lins: Sequence[Linear], drives: np.ndarray, omega: np.ndarray, scale: np.ndarray, ws: _Work | None = None
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Every metric of :data:`METRICS` for a batch of models, plus |H| of the channels (P, K, 4).
+
+    With a workspace ``ws`` the returned |H| lives in its buffer (valid until its next use).
+    """
+    ws = ws or _Work()
+    chans = [(o, i) for _, o, i in CHANNELS]
+    m = _modal(lins, chans, scale)
+    h = _modal_frf(m, omega, ws)
+    mag = np.abs(h, out=ws("mag", h.shape))
+    w_pk, a_pk = _golden(m, omega, mag)
+    out: dict[str, np.ndarray] = {}
+    for j, (prefix, _, _) in enumerate(CHANNELS):
+        out[f"{prefix}_peak_hz"] = w_pk[:, j] / (2 * np.pi)
+        out[f"{prefix}_peak_mps2"] = a_pk[:, j] * drives
+    f = omega / (2 * np.pi)
+    tiny = np.finfo(float).tiny
+    ratio = ws("ratio", mag.shape[:2])
+    for name, cross, test in (("ratio_peak", 1, 0), ("vd_ratio_peak", 2, 3)):
+        np.maximum(mag[:, :, test], tiny, out=ratio)
+        np.divide(mag[:, :, cross], ratio, out=ratio)
+        k = np.argmax(ratio, axis=1)
+        out[name] = ratio[np.arange(ratio.shape[0]), k]
+        out[f"{name}_hz"] = f[k]
+    wn = np.where(m.lam.imag > 0, np.abs(m.lam), np.inf)
+    wn = np.sort(wn, axis=1)[:, :N_MODES]
+    wn = np.pad(wn, ((0, 0), (0, max(0, N_MODES - wn.shape[1]))), constant_values=np.inf)
+    for k in range(N_MODES):
+        out[f"mode{k + 1}_hz"] = np.where(np.isfinite(wn[:, k]), wn[:, k] / (2 * np.pi), np.nan)
+    for p in np.flatnonzero(~m.ok):  # the single-case analysis for near-defective points
+        _single_point(lins[p], float(drives[p]), omega, out, mag, p)
+    return out, mag
+
+
+def _single_point(lin: Linear, drive: float, omega: np.ndarray, out: dict, mag: np.ndarray, p: int) -> None:
+    full = frf(lin, omega, method="solve")
+    for j, (prefix, o, i) in enumerate(CHANNELS):
+        mag[p, :, j] = np.abs(full[:, lin.output(o), lin.input(i)])
+        pk = peaks(lin, omega, drive, i, (o,), response=full)[o]
+        out[f"{prefix}_peak_hz"][p] = pk.freq_hz
+        out[f"{prefix}_peak_mps2"][p] = pk.amplitude
+    f = omega / (2 * np.pi)
+    for name, cross, test in (("ratio_peak", 1, 0), ("vd_ratio_peak", 2, 3)):
+        ratio = mag[p, :, cross] / np.maximum(mag[p, :, test], np.finfo(float).tiny)
+        k = int(np.argmax(ratio))
+        out[name][p], out[f"{name}_hz"][p] = ratio[k], f[k]
+
+
+def study_scale(base: Case) -> np.ndarray:
+    """The diagonal state scaling every point of a study is balanced with: that of its case [state units].
+
+    Parameters
+    ----------
+    base : Case
+        The case.
+
+    """
+    return _balance_scale(linearize(assemble(base)).A)
+
+
+def build(base: Case, names: Sequence[str], values: np.ndarray) -> tuple[list[Linear], np.ndarray]:
+    """Linear models and drive levels [V] of the points ``values`` (P x len(names), SI).
+
+    Parameters
+    ----------
+    base : Case
+        Case every point starts from.
+    names : sequence of str
+        Keys set per point.
+    values : numpy.ndarray
+        Shape (P, len(names)): the SI value of each key per point.
+
+    """
+    lins, drives = [], np.empty(values.shape[0])
+    for p, row in enumerate(values.tolist()):
+        c = base.with_values(dict(zip(names, row, strict=True)), source="sweep")
+        lins.append(linearize(assemble(c)))
+        drives[p] = c["drive.level"]
+    return lins, drives
+
+
+def evaluate(base: Case, names: Sequence[str], values: np.ndarray) -> dict[str, np.ndarray]:
+    """Metrics of :data:`METRICS` at each point, in one batch (no chunking) [units of METRICS].
+
+    Parameters
+    ----------
+    base : Case
+        Case every point starts from.
+    names : sequence of str
+        Dotted keys varied.
+    values : numpy.ndarray
+        Shape (n_points, len(names)), SI values of the keys.
+
+    """
+    values = np.atleast_2d(np.asarray(values, dtype=float))
+    lins, drives = build(base, names, values)
+    with _single_blas_thread():
+        return _metrics(lins, drives, grid(base), study_scale(base))[0]
+
+
+def chunk_size(base: Case, budget: int = CHUNK_BYTES) -> int:
+    """Points per chunk (the unit scheduled, saved and resumed) for a memory budget [1].
+
+    A chunk is evaluated in micro-batches of :data:`MICRO_BATCH` points (cache-sized complex
+    arrays); what a chunk holds is its metric table and, in a Monte Carlo run, its envelope
+    histogram (3 curves x n_omega x 1000 bins of int32), so the budget sets the count.
+
+    Parameters
+    ----------
+    base : Case
+        The case (its analysis grid size).
+    budget : int
+        Memory budget of one chunk [bytes].
+
+    """
+    per_point = 8 * len(METRICS) + 8 * int(base["analysis.points"]) * 3 * len(CHANNELS)
+    return int(min(4096, max(MICRO_BATCH, budget // per_point)))
+
+
+def _state(base: Case) -> tuple:  # Case holds a MappingProxyType, which does not pickle
+    return (base.name, base.title, base.chain, dict(base.values), base.overrides)
+
+
+def _case(state: tuple) -> Case:
+    name, title, chain, values, overrides = state
+    return Case(name, title, chain, MappingProxyType(values), overrides)
+
+
+@dataclass(frozen=True)
+class _Histogram:
+    """Fixed log10 bins around a nominal curve, per frequency (for streaming percentiles)."""
+
+    center: np.ndarray  # (C, K) log10 of the nominal curves
+    half_width: float = 2.0  # decades either side
+    bins: int = 1000
+
+    def index(self, curves: np.ndarray) -> tuple[np.ndarray, int]:
+        """Flat bin index of every value of curves (P, C, K), and how many fell outside the range."""
+        x = np.log10(np.maximum(curves, 1e-300)) - (self.center[None] - self.half_width)
+        idx = np.floor(x / (2 * self.half_width) * self.bins).astype(np.int64)
+        clipped = int(np.count_nonzero((idx < 0) | (idx >= self.bins)))
+        idx = np.clip(idx, 0, self.bins - 1)
+        ck = np.arange(self.center.size).reshape(self.center.shape)
+        return (ck[None] * self.bins + idx).ravel(), clipped
+
+    def counts(self, index: np.ndarray) -> np.ndarray:
+        """Bin counts (C, K, bins) of flat bin indices."""
+        return np.bincount(index, minlength=self.center.size * self.bins).reshape(*self.center.shape, self.bins)
+
+    def percentiles(self, counts: np.ndarray, q: Sequence[float]) -> np.ndarray:
+        """Percentiles q [%] per curve and frequency from bin counts, linear within a bin: (len(q), C, K)."""
+        cum = np.cumsum(counts, axis=-1)
+        total = cum[..., -1:]
+        width = 2 * self.half_width / self.bins
+        out = []
+        for qq in q:
+            target = qq / 100 * total
+            k = np.argmax(cum >= target, axis=-1)[..., None]
+            below = np.where(k > 0, np.take_along_axis(cum, np.maximum(k - 1, 0), axis=-1), 0)
+            inbin = np.take_along_axis(counts, k, axis=-1)
+            frac = np.where(inbin > 0, (target - below) / np.maximum(inbin, 1), 0.5)
+            log = self.center - self.half_width + (k[..., 0] + frac[..., 0]) * width
+            out.append(10.0**log)
+        return np.array(out)
+
+
+def _curves(mag: np.ndarray) -> np.ndarray:
+    """Envelope curves per point: |a_h_center/e_h|, |a_v_edge/e_h|, cross-axis ratio under e_h: (P, 3, K)."""
+    ratio = mag[:, :, 1] / np.maximum(mag[:, :, 0], np.finfo(float).tiny)
+    return np.stack([mag[:, :, 0], mag[:, :, 1], ratio], axis=1)
+
+
+def _task(payload: tuple) -> dict[str, Any]:
+    """Evaluate one chunk (module-level so Dask workers can unpickle it)."""
+    state, names, values, hist, scale = payload
+    base = _case(state)
+    omega = grid(base)
+    parts, index = [], []
+    clipped = 0
+    ws = _Work()
+    for s in _chunks(values.shape[0], MICRO_BATCH):
+        lins, drives = build(base, names, values[s])
+        with _single_blas_thread():
+            metrics, mag = _metrics(lins, drives, omega, scale, ws)
+        parts.append(metrics)
+        if hist is not None:
+            i, k = hist.index(_curves(mag))
+            index.append(i)
+            clipped += k
+    out: dict[str, Any] = {"metrics": {k: np.concatenate([p[k] for p in parts]) for k in METRICS}}
+    if hist is not None:
+        out["counts"], out["clipped"] = hist.counts(np.concatenate(index)).astype(np.int32), clipped
+    return out
+
+
+def check_scheduler(scheduler: Any) -> None:
+    """Raise InputError unless ``scheduler`` is None, ``"local"``, a Dask address or a ``distributed.Client``.
+
+    Also when Dask itself is missing: it is the optional dependency ``xtalk[cluster]``.
+
+    Parameters
+    ----------
+    scheduler : None, str or distributed.Client
+        The scheduler, as for :func:`run_sweep`.
+
+    """
+    if scheduler is None:
+        return
+    try:
+        import distributed  # noqa: F401  (only to see that the optional dependency is there)
+    except ImportError:
+        raise InputError(
+            f"--scheduler {scheduler}: running on a Dask cluster needs the optional dependency Dask "
+            "(`pip install 'xtalk[cluster]'`); without --scheduler the study runs in this process."
+        ) from None
+    if scheduler == "local" or not isinstance(scheduler, str):
+        return
+    if not re.match(r"^(tcp|tls|inproc|ucx)://\S+$", scheduler):
+        raise InputError(
+            f"--scheduler {scheduler!r}: expected the address of a Dask scheduler, e.g. tcp://host:8786, or 'local'."
+        )
+
+
+def _client(scheduler: Any) -> tuple[Any, Callable[[], None]]:
+    """A distributed.Client for ``scheduler`` and a function that releases what was started here."""
+    import distributed
+
+    if isinstance(scheduler, distributed.Client):
+        return scheduler, lambda: None
+    text = str(scheduler)
+    if text == "local":
+        cluster = distributed.LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, dashboard_address=None)
+        client = distributed.Client(cluster)
+
+        def close() -> None:
+            client.close()
+            cluster.close()
+
+        return client, close
+    if not re.match(r"^(tcp|tls|inproc|ucx)://\S+$", text):
+        raise InputError(
+            f"--scheduler {text!r}: expected the address of a Dask scheduler, e.g. tcp://host:8786, or 'local'."
+        )
+    try:
+        client = distributed.Client(text, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise InputError(
+            f"--scheduler {text}: could not connect to a Dask scheduler ({exc}); expected a running scheduler."
+        ) from None
+    return client, client.close
+
+
+def _run(
+    payloads: list[tuple],
+    sizes: list[int],
+    scheduler: Any,
+    progress: Callable[[int, int], None] | None,
+    take: Callable[[int, dict], None],
+    skip: Iterable[int] = (),
+) -> None:
+    """Evaluate every chunk not in ``skip`` (in this process or on Dask) and hand each to ``take``."""
+    skip = set(skip)
+    total = sum(sizes)
+    finished = sum(sizes[i] for i in skip)
+    if progress:
+        progress(finished, total)
+    todo = [i for i in range(len(payloads)) if i not in skip]
+
+    def record(i: int, out: dict) -> None:
+        nonlocal finished
+        take(i, out)
+        finished += sizes[i]
+        if progress:
+            progress(finished, total)
+
+    if scheduler is None:
+        for i in todo:
+            record(i, _task(payloads[i]))
+    elif todo:
+        import distributed
+
+        client, close = _client(scheduler)
+        futures: list = []
+        try:
+            futures = client.map(_task, [payloads[i] for i in todo], pure=False)
+            index = {f.key: i for f, i in zip(futures, todo, strict=True)}
+            for fut, out in distributed.as_completed(futures, with_results=True):
+                record(index[fut.key], out)
+        finally:  # on an interruption, stop what is still queued on the cluster
+            for fut in futures:
+                fut.cancel()
+            close()
+
+
+def _chunks(n: int, size: int) -> list[slice]:
+    return [slice(s, min(s + size, n)) for s in range(0, n, size)]
