@@ -39,7 +39,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from xtalk.analysis import frequency, timedomain
+from xtalk.analysis import checkresult, frequency, timedomain
 from xtalk.machine import bearing, case, model
 
 #: Undamped mechanical eigenfrequencies and linearised matrices, Exudyn vs xtalk. Issue 10 §3 a asks
@@ -369,7 +369,7 @@ class SteadyRun:
     exudyn_linear: dict[str, complex]  # Exudyn's linearised system at the same force [m/s^2]
     excursion: float  # largest film closing displacement over the last period / h0, in Exudyn [1]
     h0: float  # [m]
-    xtalk: timedomain.Point
+    xtalk: checkresult.Point
 
 
 def _fundamental(t: np.ndarray, y: np.ndarray, omega: float) -> complex:

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from xtalk.analysis import frequency
+from xtalk.analysis import frequency, periodic
 from xtalk.analysis import timedomain as td
 from xtalk.cli import main
 from xtalk.errors import InputError
@@ -102,19 +102,19 @@ def test_linear_model_through_the_same_machinery_reproduces_the_frf(paper_cases,
         return lin.A @ x + lin.B @ e
 
     for peak in frequency.case_peaks(c).values():
-        sol = td.linear_periodic(lin, peak.omega, e_amp)
+        sol = periodic.linear_periodic(lin, peak.omega, e_amp)
         y_hb = sol.x @ lin.C.T + sol.e @ lin.D.T
         x0 = _state_amplitude(lin, peak.omega, e_d).real
         scale = np.abs(_state_amplitude(lin, peak.omega, e_d)) + 1e-20
-        t, xs, stopped = td.integrate(fun, x0, peak.omega, e_amp, 4, scale)
-        assert not stopped and t.size == 4 * td.SAMPLES + 1
-        last = slice(-td.SAMPLES - 1, -1)
+        t, xs, stopped = periodic.integrate(fun, x0, peak.omega, e_amp, 4, scale)
+        assert not stopped and t.size == 4 * periodic.SAMPLES + 1
+        last = slice(-periodic.SAMPLES - 1, -1)
         y_td = xs[last] @ lin.C.T + np.outer(np.sin(peak.omega * t[last]), e_amp) @ lin.D.T
         for ch in ("a_h_center", "a_v_edge"):
             ref = _frf_amplitude(lin, peak.omega, e_d, ch)
             k = lin.output(ch)
-            assert abs(td.harmonics(y_hb[:, k])[0] - ref) / abs(ref) < MACHINERY_TOL, (peak, ch)
-            assert abs(td.harmonics(y_td[:, k])[0] - ref) / abs(ref) < MACHINERY_TOL, (peak, ch)
+            assert abs(periodic.harmonics(y_hb[:, k])[0] - ref) / abs(ref) < MACHINERY_TOL, (peak, ch)
+            assert abs(periodic.harmonics(y_td[:, k])[0] - ref) / abs(ref) < MACHINERY_TOL, (peak, ch)
 
 
 def _refined_peak(freqs, amps):
@@ -363,8 +363,8 @@ def test_floquet_multipliers_match_the_time_domain_period_map(paper_cases):
     lin = model.linearize(plant)
     omega = 2 * np.pi * 60.0
     e_amp = np.array([c["drive.level"], 0.0])
-    sol = td.linear_periodic(lin, omega, e_amp)
-    mu = td.floquet(lambda x, e: lin.A @ x + lin.B @ e, sol, np.abs(sol.x).max(axis=0) + 1e-12)
+    sol = periodic.linear_periodic(lin, omega, e_amp)
+    mu = periodic.floquet(lambda x, e: lin.A @ x + lin.B @ e, sol, np.abs(sol.x).max(axis=0) + 1e-12)
     exact = np.linalg.eigvals(expm(lin.A * 2 * np.pi / omega))
     assert np.sort(np.abs(mu)) == pytest.approx(np.sort(np.abs(exact)), rel=1e-9)
 
@@ -382,12 +382,12 @@ def test_floquet_multipliers_match_the_time_domain_period_map(paper_cases):
     for j in range(nx):
         dx = np.zeros(nx)
         dx[j] = 1e-5 * scale[j]
-        ends = [td.integrate(fun, p.steady.x[0] + s * dx, omega, drive, 1, scale)[1][-1] for s in (1, -1)]
+        ends = [periodic.integrate(fun, p.steady.x[0] + s * dx, omega, drive, 1, scale)[1][-1] for s in (1, -1)]
         mono[:, j] = (ends[0] - ends[1]) / (2 * dx[j])
     ref = np.sort(np.abs(np.linalg.eigvals(mono)))[-4:]
-    assert np.sort(np.abs(td.floquet(lambda x, e: model.rhs_many(plant, x, e), p.steady, scale)))[-4:] == pytest.approx(
-        ref, abs=1e-5
-    )
+    assert np.sort(np.abs(periodic.floquet(lambda x, e: model.rhs_many(plant, x, e), p.steady, scale)))[
+        -4:
+    ] == pytest.approx(ref, abs=1e-5)
     assert p.floquet_max == pytest.approx(ref[-1], abs=1e-5) and p.floquet_max < 1
 
 

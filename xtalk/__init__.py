@@ -54,7 +54,9 @@ imports only from its own layer or a lower one:
   - ``modes``: eigenmodes, damping, energy shares, mode table.
   - ``synthetic``: the model's FRF as a measurement (synthetic measurements).
   - ``calibrate``: fit the free parameters to the paper's model rows.
-  - ``timedomain``: the nonlinear check (periodic steady states, Floquet stability).
+  - ``periodic``: periodic steady states of the sine-driven nonlinear model, Floquet stability.
+  - ``checkresult``: what the nonlinear check returns (points, tables, validity envelope).
+  - ``timedomain``: the nonlinear check of a case against its linear model.
   - ``integrator``: fixed-step exponential integrator of the nonlinear model (many records at once).
   - ``virtualtest``: a virtual random-vibration test: H1 and coherence by Welch averaging.
   - ``discrepancy``: the measurement as a diagnosis target, its noise, the one gap measure.
@@ -116,6 +118,7 @@ _MODULES: dict[str, str] = {
     "budget": "analysis.budget",
     "calibrate": "analysis.calibrate",
     "candidates": "analysis.candidates",
+    "checkresult": "analysis.checkresult",
     "diagnose": "analysis.diagnose",
     "diagnosis_output": "analysis.diagnosis_output",
     "discrepancy": "analysis.discrepancy",
@@ -124,6 +127,7 @@ _MODULES: dict[str, str] = {
     "integrator": "analysis.integrator",
     "modes": "analysis.modes",
     "montecarlo": "analysis.montecarlo",
+    "periodic": "analysis.periodic",
     "sweep": "analysis.sweep",
     "synthetic": "analysis.synthetic",
     "timedomain": "analysis.timedomain",

@@ -16,9 +16,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..analysis.checkresult import Check, TimeHistory
 from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, structural_zeros
 from ..analysis.modes import Mode
-from ..analysis.timedomain import Check, TimeHistory
 from ..machine.model import Linear, Plant
 
 __all__ = [
