@@ -18,7 +18,8 @@ from PIL import Image
 
 from xtalk.cli import main
 from xtalk.machine import case
-from xtalk.output import report, summary
+from xtalk.output import document, report, summary
+from xtalk.output import sections as sec
 
 IN_CI = os.environ.get("CI", "").lower() == "true"
 
@@ -232,13 +233,13 @@ def test_validity_and_diagnosis_sections(built):
     sections = {s.title: s for s in built["basic"]["report"].sections}
     validity = sections["Nonlinear validity envelope"]
     assert validity.available
-    table = next(b for b in validity.blocks if isinstance(b, report.Table))
+    table = next(b for b in validity.blocks if isinstance(b, document.Table))
     shown = [float(r[0]) for r in table.rows]
-    assert set(report.VALIDITY_FREQS_HZ) <= set(shown) and shown == sorted(shown)
+    assert set(sec.VALIDITY_FREQS_HZ) <= set(shown) and shown == sorted(shown)
     # each sensor peak and its flanks are checked too (where a hardening resonance is worst)
     for p in summary.bode(case.load("basic"))[0]["peaks"].values():
         assert round(p["freq_hz"], 1) in shown
-        assert round(p["freq_hz"] * (1 + report.VALIDITY_FLANK), 1) in shown
+        assert round(p["freq_hz"] * (1 + sec.VALIDITY_FLANK), 1) in shown
     # at the paper's drive (level 1) the linearisation holds to 1 % away from resonance, so the
     # 1 % level is above 1 at 30 Hz (an honest number from xtalk.analysis.timedomain, not a placeholder)
     assert table.rows[0][1].startswith(">") or float(table.rows[0][1]) > 1.0
@@ -309,7 +310,7 @@ def test_failed_pdf_rendering_leaves_previous_report_intact(built, tmp_path, mon
     out = tmp_path / "paper"
     shutil.copytree(built["paper"]["html"].parent, out)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    tiny = report.Report("paper", "tiny", (report.Section("only", (report.Text("new content"),)),))
+    tiny = document.Report("paper", "tiny", (document.Section("only", (document.Text("new content"),)),))
 
     def broken(rep):
         raise OSError("disk full (simulated)")
@@ -324,9 +325,9 @@ def test_paper_report_diagnoses_the_actual_table(built):
     """The --paper report includes the diagnosis of the paper's "actual table" row (issue 4)."""
     sections = {s.title: s for s in built["paper"]["report"].sections}
     actual = sections['The "actual table" (experiment)']
-    text = " ".join(b.text for b in actual.blocks if isinstance(b, report.Text))
+    text = " ".join(b.text for b in actual.blocks if isinstance(b, document.Text))
     assert actual.available and "oil_film_thickness" in text
-    tables = [b for b in actual.blocks if isinstance(b, report.Table) and b.caption == "Effects named, in order"]
+    tables = [b for b in actual.blocks if isinstance(b, document.Table) and b.caption == "Effects named, in order"]
     assert tables and tables[0].rows[0][1] == "oil_film_thickness"
     pdf_text = " ".join(p.extract_text() for p in pypdf.PdfReader(built["paper"]["pdf"]).pages)
     assert "oil_film_thickness" in pdf_text
@@ -339,7 +340,7 @@ def test_case_report_opens_with_the_summary(built):
     rep = built["basic"]["report"]
     first = rep.sections[0]
     assert first.title == "Summary"
-    table = next(b for b in first.blocks if isinstance(b, report.Table))
+    table = next(b for b in first.blocks if isinstance(b, document.Table))
     cells = dict(table.rows)
     bode, _ = summary.bode(case.load("basic"))
     ct, _ = summary.crosstalk_summary(case.load("basic"))
@@ -352,7 +353,9 @@ def test_case_report_opens_with_the_summary(built):
     assert cells["worst cross-axis ratio |a_h_center|/|a_v_edge|, e_v drive"] == "no coupling: zero by symmetry"
     # the linearisation at the drive level: the largest level-1 error of the report's own check
     validity = next(
-        b for b in rep.sections[CASE_TITLES.index("Nonlinear validity envelope")].blocks if isinstance(b, report.Table)
+        b
+        for b in rep.sections[CASE_TITLES.index("Nonlinear validity envelope")].blocks
+        if isinstance(b, document.Table)
     )
     lin = cells["linear model at the drive level e_d = 0.02 V"]
     assert lin.startswith("valid: largest amplitude error ") and re.search(r"over \d+ frequencies 30-150 Hz", lin)
@@ -372,7 +375,7 @@ def test_paper_report_opens_with_the_summary(built):
     dev = max(abs(q["xtalk_freq_hz"] - q["paper_freq_hz"]) for c in comp.values() for q in c.values())
     assert f"to within {dev:.2f} Hz in peak frequency" in first.blocks[0].text
     assert "named oil_film_thickness" in first.blocks[0].text  # the actual table's diagnosis verdict
-    rows = next(b for b in first.blocks if isinstance(b, report.Table)).rows
+    rows = next(b for b in first.blocks if isinstance(b, document.Table)).rows
     assert [r[0] for r in rows] == ["basic (case 1)", "AFL (case 2)", "OFT (case 3)"]
     assert rep.data["summary"]["OFT (case 3)"]["V peak (a_v_edge)"] == rows[2][2]  # the same text in the JSON
 
@@ -382,14 +385,14 @@ def test_reports_show_no_absolute_path(tmp_path):
     path = case.CASES_DIR / "afl.toml"
     c = case.load(str(path.resolve()))
     assert any(Path(p).is_absolute() for p in c.chain)
-    sections = tuple(make(report.Inputs({c.name: c})) for make in (report.case_section, report.parameters_section))
-    rep = report.Report(c.name, f"report of {c.name}", sections)
+    sections = tuple(make(sec.Inputs({c.name: c})) for make in (sec.case_section, sec.parameters_section))
+    rep = document.Report(c.name, f"report of {c.name}", sections)
     page, doc = report.html(rep), report.pdf(rep)
     pdf_text = " ".join(p.extract_text() for p in pypdf.PdfReader(__import__("io").BytesIO(doc)).pages)
     for text in (page, pdf_text):
         assert str(case.CASES_DIR.resolve()) not in text and "afl.toml" in text and "basic.toml" in text
     assert (
-        report.portable("set in /home/me/lab/cases/rig2.toml (m/s^2)/V, N·m/rad")
+        document.portable("set in /home/me/lab/cases/rig2.toml (m/s^2)/V, N·m/rad")
         == "set in rig2.toml (m/s^2)/V, N·m/rad"
     )
 
@@ -402,8 +405,8 @@ def test_pdf_tables_never_split_a_word(built):
     """Every word of the parameter table is found whole in the PDF's text (pypdf), none broken across lines."""
     rep = built["basic"]["report"]
     params = next(s for s in rep.sections if s.title == "Parameters")
-    table = next(b for b in params.blocks if isinstance(b, report.Table))
-    words = _words(report.portable(c) for row in table.rows for c in row) | _words(table.header)
+    table = next(b for b in params.blocks if isinstance(b, document.Table))
+    words = _words(document.portable(c) for row in table.rows for c in row) | _words(table.header)
     text = "\n".join(p.extract_text() for p in pypdf.PdfReader(built["basic"]["pdf"]).pages)
     assert len(words) > 100
     missing = sorted(w for w in words if w not in text)
@@ -422,8 +425,8 @@ def test_pdf_tables_never_split_a_word(built):
 
 def test_wide_tables_shrink_their_font_rather_than_split_words():
     long = "effects.mount_pitch_compliance.stiffness_of_a_very_long_made_up_key"
-    t = report.Table(tuple(f"column {k}" for k in range(6)), ((long,) * 6,))
-    doc = report.pdf(report.Report("t", "t", (report.Section("wide", (t,)),)))
+    t = document.Table(tuple(f"column {k}" for k in range(6)), ((long,) * 6,))
+    doc = report.pdf(document.Report("t", "t", (document.Section("wide", (t,)),)))
     assert long in pypdf.PdfReader(__import__("io").BytesIO(doc)).pages[0].extract_text()
 
 
@@ -440,9 +443,9 @@ def test_report_figures_are_readable_at_page_size(paper_cases):
     for c in paper_cases.values():
         data, arrays = summary.bode(c)
         figures.append(
-            plots.paper_figure(arrays["omega"], report._amplitudes(data, arrays), arrays["peaks"], c.title, 0.02)
+            plots.paper_figure(arrays["omega"], sec._amplitudes(data, arrays), arrays["peaks"], c.title, 0.02)
         )
-        figures.append(report._mode_figure(c, summary.modes_summary(c)[1]))
+        figures.append(sec._mode_figure(c, summary.modes_summary(c)[1]))
     # and the case report's own figures
     c = paper_cases["basic"]
     data, b = summary.bode(c)
@@ -456,16 +459,16 @@ def test_report_figures_are_readable_at_page_size(paper_cases):
     # side by side (the old layout), three figures would print their labels at about 2.5 pt
     assert 8 * PAGE_WIDTH_IN / 3 / 8.0 < 0.4 * MIN_PRINTED_FONT_PT
     paper_figs = next(s for s in report.PAPER_SECTIONS if s.__name__ == "paper_figures_section")
-    assert paper_figs is report.paper_figures_section
+    assert paper_figs is sec.paper_figures_section
 
 
 def test_cli_report_names_the_option_an_empty_section_needs(capsys, tmp_path, monkeypatch):
-    tiny = report.Report(
+    tiny = document.Report(
         "basic",
         "tiny",
         (
-            report.Section("Summary", (report.Text("ok"),)),
-            report.unavailable("Diagnosis against a measurement", "No measurement given", "--measured FILE"),
+            document.Section("Summary", (document.Text("ok"),)),
+            document.unavailable("Diagnosis against a measurement", "No measurement given", "--measured FILE"),
         ),
     )
     monkeypatch.setattr(report, "case_report", lambda *a, **k: tiny)

@@ -74,7 +74,11 @@ imports only from its own layer or a lower one:
   - ``summary``: the ``--json`` contracts of the analyses.
   - ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
   - ``plots``: figures (optional ``ax``, return the figure, never change the backend).
-  - ``report``: HTML and PDF reports.
+  - ``document``: the format-neutral blocks of a report (text, tables, figures, sections).
+  - ``sections``: the sections of the case and paper reports.
+  - ``html``: a report as one self-contained HTML page.
+  - ``pdf``: a report as PDF (ReportLab).
+  - ``report``: build the case and paper reports and write them (HTML and PDF).
 
 - ``cli``: the ``xtalk`` command (the only package that prints).
 
@@ -133,9 +137,13 @@ _MODULES: dict[str, str] = {
     "timedomain": "analysis.timedomain",
     "verdict": "analysis.verdict",
     "virtualtest": "analysis.virtualtest",
+    "document": "output.document",
     "export": "output.export",
+    "html": "output.html",
+    "pdf": "output.pdf",
     "plots": "output.plots",
     "report": "output.report",
+    "sections": "output.sections",
     "summary": "output.summary",
     "cli": "cli",
 }
