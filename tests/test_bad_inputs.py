@@ -18,7 +18,7 @@ import pytest
 from xtalk.analysis import budget
 from xtalk.cli import main
 from xtalk.errors import InputError
-from xtalk.io import measurement, paper
+from xtalk.io import measurement, paper, uff
 from xtalk.machine import case, validate
 
 BASIC = (case.CASES_DIR / "basic.toml").read_text(encoding="utf-8")
@@ -52,7 +52,7 @@ def _measurement(scale: float = 1.0) -> measurement.Measurement:
 
 def _uff(tmp: Path, binary: bool = False, scale: float = 1.0) -> bytes:
     path = tmp / "valid.uff"
-    measurement.write_uff(_measurement(scale), path, binary=binary)
+    uff.write_uff(_measurement(scale), path, binary=binary)
     return path.read_bytes()
 
 

@@ -19,7 +19,7 @@ from xtalk.analysis import diagnose, fitting, synthetic
 from xtalk.analysis.synthetic import synthesize
 from xtalk.cli import main
 from xtalk.errors import InputError
-from xtalk.io import measurement, paper
+from xtalk.io import measurement, paper, uff
 from xtalk.machine import case
 from xtalk.machine.model import assemble, linearize
 from xtalk.output import plots
@@ -189,7 +189,7 @@ def test_h1_variance_weights_from_coherence_and_averages(basic, tmp_path):
     np.testing.assert_allclose(t.weight, 1 / np.maximum(np.sqrt((1 - g2) / (120 * g2)), diagnose.NOISE_FLOOR))
     # the number of averages travels in CSV and UFF files; --averages overrides it
     for path in (tmp_path / "m.csv", tmp_path / "m.uff"):
-        (measurement.write_csv if path.suffix == ".csv" else measurement.write_uff)(with_coh, path)
+        (measurement.write_csv if path.suffix == ".csv" else uff.write_uff)(with_coh, path)
         assert measurement.load(path).averages == 60
     t30 = diagnose.load_target(tmp_path / "m.csv", averages=30)
     np.testing.assert_allclose(t30.weight, 1 / np.maximum(np.sqrt((1 - g2) / (60 * g2)), diagnose.NOISE_FLOOR))

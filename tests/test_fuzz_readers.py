@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from xtalk.errors import InputError
-from xtalk.io import measurement, paper
+from xtalk.io import measurement, paper, uff
 from xtalk.machine import case, validate
 
 BASIC = (case.CASES_DIR / "basic.toml").read_bytes()
@@ -59,7 +59,7 @@ def _uff(binary: bool) -> bytes:
         2 * np.pi * f, measurement.DEFAULT_CHANNELS, h, True, None, "fuzz", ("(m/s^2)/V", "(m/s^2)/V")
     )
     with tempfile.TemporaryDirectory() as tmp:
-        return measurement.write_uff(m, Path(tmp) / "m.uff", binary=binary).read_bytes()
+        return uff.write_uff(m, Path(tmp) / "m.uff", binary=binary).read_bytes()
 
 
 CSV = _frf_csv()
@@ -131,4 +131,4 @@ def test_csv_frf_reader(data):
 @settings(FUZZ, max_examples=60)
 @given(st.one_of(mutated(UFF_ASCII), mutated(UFF_BINARY), st.binary(max_size=300)))
 def test_uff_reader(data):
-    _only_input_errors(measurement.read_uff, data, ".uff")
+    _only_input_errors(uff.read_uff, data, ".uff")

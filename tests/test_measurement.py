@@ -12,7 +12,7 @@ import pyuff
 from xtalk.analysis import frequency, synthetic
 from xtalk.cli import main
 from xtalk.errors import InputError
-from xtalk.io import measurement, paper
+from xtalk.io import measurement, paper, uff
 from xtalk.machine import case, model
 
 #: CSV writes 17 significant digits: re/im come back bit for bit; mag/phase through exp(j phase)
@@ -62,9 +62,9 @@ def _roundtrip(m, path, fmt):
     elif fmt == "csv_magphase":
         measurement.write_csv(m, path.with_suffix(".csv"), form="magphase")
     elif fmt == "uff_ascii":
-        measurement.write_uff(m, path.with_suffix(".uff"))
+        uff.write_uff(m, path.with_suffix(".uff"))
     else:
-        measurement.write_uff(m, path.with_suffix(".unv"), binary=True)
+        uff.write_uff(m, path.with_suffix(".unv"), binary=True)
     return measurement.load(path.with_suffix(".unv" if fmt == "uff_binary" else "." + fmt[:3]))
 
 
@@ -130,7 +130,7 @@ def test_magnitude_only_and_coherence_roundtrip(tmp_path, basic_lin, basic_omega
     mag = measurement.Measurement(m.omega, m.channels, np.abs(m.response) + 0j, False, coh, "mag only", m.units)
     for name in ("c.csv", "c.uff"):
         path = tmp_path / name
-        (measurement.write_csv if name.endswith("csv") else measurement.write_uff)(mag, path)
+        (measurement.write_csv if name.endswith("csv") else uff.write_uff)(mag, path)
         r = measurement.load(path)
         assert not r.has_phase and r.source == "mag only"
         np.testing.assert_allclose(np.abs(r.response), np.abs(m.response), rtol=UFF_DATA_TOL)
@@ -150,7 +150,7 @@ def test_number_of_averages_roundtrips(tmp_path, basic_lin, basic_omega, name):
         measurement.write_csv(est, path)
         assert "# averages: 60" in path.read_text().splitlines()
     else:
-        measurement.write_uff(est, path, binary=name.startswith("b"))
+        uff.write_uff(est, path, binary=name.startswith("b"))
         sets = pyuff.UFF(str(path)).read_sets()
         assert all(str(s["id4"]).strip() == "averages: 60" for s in sets)  # ID line 4 of every data-set
     back = measurement.load(path)
@@ -158,7 +158,7 @@ def test_number_of_averages_roundtrips(tmp_path, basic_lin, basic_omega, name):
     np.testing.assert_allclose(back.coherence, coh, rtol=UFF_DATA_TOL)
     # data without the number (model FRFs) stay without it
     measurement.write_csv(m, tmp_path / "none.csv")
-    measurement.write_uff(m, tmp_path / "none.uff")
+    uff.write_uff(m, tmp_path / "none.uff")
     assert measurement.load(tmp_path / "none.csv").averages is None
     assert measurement.load(tmp_path / "none.uff").averages is None
 
@@ -318,7 +318,7 @@ def test_bad_file_via_subprocess_exits_2_without_traceback(tmp_path):
 
 def _uff_with(tmp_path, basic_lin, **changes):
     m = synthetic.synthesize(basic_lin, 2 * np.pi * np.array([10.0, 20.0, 30.0]))
-    sets = [measurement._uff_set(m, j, 4, m.response[:, j], False) for j in range(2)]
+    sets = [uff._uff_set(m, j, 4, m.response[:, j], False) for j in range(2)]
     for key, value in changes.items():
         sets[1][key] = value(sets[1][key]) if callable(value) else value
     path = tmp_path / "bad.uff"

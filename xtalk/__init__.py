@@ -43,7 +43,8 @@ imports only from its own layer or a lower one:
 
 - ``io``: files in and out (readers and writers only).
 
-  - ``measurement``: measured FRFs (CSV, UFF 58), ``Measurement.to_frd``.
+  - ``measurement``: measured FRFs: the ``Measurement`` type, CSV, ``load``, ``Measurement.to_frd``.
+  - ``uff``: measured FRFs as UFF data-sets 58 / 58b.
   - ``paper``: the paper's published tables.
   - ``chunks``: the chunk store that lets a long study resume.
 
@@ -118,6 +119,7 @@ _MODULES: dict[str, str] = {
     "chunks": "io.chunks",
     "measurement": "io.measurement",
     "paper": "io.paper",
+    "uff": "io.uff",
     "batch": "analysis.batch",
     "budget": "analysis.budget",
     "calibrate": "analysis.calibrate",

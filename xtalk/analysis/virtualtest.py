@@ -51,7 +51,7 @@ own settling, and pools their segments: statistically the same estimator as one 
 steps.
 
 The result's :class:`~xtalk.io.measurement.Measurement` carries coherence and the number of
-averages, and is written by :func:`xtalk.io.measurement.write_csv` / :func:`~xtalk.io.measurement.write_uff`.
+averages, and is written by :func:`xtalk.io.measurement.write_csv` / :func:`~xtalk.io.uff.write_uff`.
 """
 
 from __future__ import annotations

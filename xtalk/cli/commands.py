@@ -260,14 +260,14 @@ def cmd_frf(args: argparse.Namespace) -> int:
 
 
 def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
-    from ..io import measurement
+    from ..io import measurement, uff
 
     target = args.csv if args.csv is not None else args.uff
     Path(target).parent.mkdir(parents=True, exist_ok=True)  # like --out: the folder is created if missing
     if args.csv is not None:
         return measurement.write_csv(m, args.csv, form="magphase" if args.magphase else "reim"), "csv"
     try:
-        return measurement.write_uff(m, args.uff, binary=args.binary), "uff"
+        return uff.write_uff(m, args.uff, binary=args.binary), "uff"
     except ValueError:
         raise InputError(
             f"--uff {args.uff}: neighbouring frequencies differ in less than ASCII UFF's 6 significant digits; "
