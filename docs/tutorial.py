@@ -19,7 +19,7 @@ import xtalk
 from xtalk.analysis import synthetic
 from xtalk.io import measurement
 from xtalk.machine import convert, model
-from xtalk.output import plots
+from xtalk.output import plots, studyplots
 
 OUT = Path(os.environ.get("XTALK_TUTORIAL_OUT") or tempfile.mkdtemp(prefix="xtalk-tutorial-"))
 OUT.mkdir(parents=True, exist_ok=True)
@@ -82,7 +82,7 @@ plots.mode_shape_figure(plant, pitch).savefig(OUT / "pitch_mode.png")
 result = xtalk.run_sweep(afl, "bearing.h0=30um:90um:31")
 table = result.table()
 print(table[["bearing.h0", "v_peak_hz", "v_peak_mps2"]].iloc[::6])
-plots.sweep_figure(result, title="AFL, film thickness").savefig(OUT / "sweep_h0.png")
+studyplots.sweep_figure(result, title="AFL, film thickness").savefig(OUT / "sweep_h0.png")
 
 # %% [markdown]
 # ## Diagnosis of a measured file

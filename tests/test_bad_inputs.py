@@ -363,12 +363,12 @@ def test_ctrl_c_exits_130_without_traceback(capsys, monkeypatch):
 
 
 def test_ctrl_c_while_a_sweep_draws_its_figures_keeps_the_chunks(capsys, monkeypatch, tmp_path):
-    from xtalk.output import plots
+    from xtalk.output import studyplots
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(plots, "sweep_figure", interrupted)
+    monkeypatch.setattr(studyplots, "sweep_figure", interrupted)
     code = main(["sweep", "--param", "bearing.h0=40um:50um:3", "--set", "analysis.points=200", "--out", str(tmp_path)])
     _, err = capsys.readouterr()
     _assert_one_clean_paragraph(code, err, "interrupted", expected_code=130)

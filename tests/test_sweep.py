@@ -288,7 +288,7 @@ def test_cli_studies_write_tables_and_figures(tmp_path, capsys):
 
 
 def test_one_and_three_axis_studies_draw():
-    from xtalk.output import plots
+    from xtalk.output import plots, studyplots
 
     base = case.load("basic").with_values({"analysis.points": 200})
     for texts in (
@@ -302,6 +302,9 @@ def test_one_and_three_axis_studies_draw():
         n_along = len(axes[result.names.index("geometry.force_height")].values)
         assert best.best.shape == (int(np.prod(result.shape)) // n_along,)  # one optimum per row
         marks = sweep.paper_marks(base, result.names)
-        for fig in (plots.sweep_figure(result, best, marks, "t"), plots.design_figure(result, best, marks, "t")):
+        for fig in (
+            studyplots.sweep_figure(result, best, marks, "t"),
+            studyplots.design_figure(result, best, marks, "t"),
+        ):
             assert len(fig.axes) >= 2
             plots.plt.close(fig)

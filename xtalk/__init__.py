@@ -75,6 +75,7 @@ imports only from its own layer or a lower one:
   - ``summary``: the ``--json`` contracts of the analyses.
   - ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
   - ``plots``: figures (optional ``ax``, return the figure, never change the backend).
+  - ``studyplots``: figures of the nonlinear check and the parameter studies.
   - ``document``: the format-neutral blocks of a report (text, tables, figures, sections).
   - ``sections``: the sections of the case and paper reports.
   - ``html``: a report as one self-contained HTML page.
@@ -146,6 +147,7 @@ _MODULES: dict[str, str] = {
     "plots": "output.plots",
     "report": "output.report",
     "sections": "output.sections",
+    "studyplots": "output.studyplots",
     "summary": "output.summary",
     "cli": "cli",
 }

@@ -77,15 +77,15 @@ def cmd_check(args: argparse.Namespace) -> int:
     files = []
     if not args.no_plots:
         from ..machine import model
-        from ..output import plots
+        from ..output import plots, studyplots
 
-        files.append(plots.save(plots.check_error_figure(result), out / "check_error.png"))
-        files.append(plots.save(plots.check_envelope_figure(result), out / "check_envelope.png"))
+        files.append(plots.save(studyplots.check_error_figure(result), out / "check_error.png"))
+        files.append(plots.save(studyplots.check_envelope_figure(result), out / "check_envelope.png"))
         if result.spot is not None:
             plant = model.assemble(c)
             point = result.at(result.spot.freq_hz, result.spot.level)
             history = timedomain.time_history(result, plant, point)
-            files.append(plots.save(plots.check_time_figure(history, c.heading), out / "check_time.png"))
+            files.append(plots.save(studyplots.check_time_figure(history, c.heading), out / "check_time.png"))
     data["files"] = [str(f) for f in files]
     h0 = result.h0
     lines = [
@@ -200,10 +200,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     marks = sweep.paper_marks(c, result.names, args.cases_dir)
     at_marks = batch.evaluate(c, result.names, list(marks.values())) if marks else {}
     if not args.no_plots:
-        from ..output import plots
+        from ..output import plots, studyplots
 
-        files.append(plots.save(plots.sweep_figure(result, best, marks, c.heading), out / "sweep_maps.png"))
-        files.append(plots.save(plots.design_figure(result, best, marks, c.heading), out / "sweep_design.png"))
+        files.append(plots.save(studyplots.sweep_figure(result, best, marks, c.heading), out / "sweep_maps.png"))
+        files.append(plots.save(studyplots.design_figure(result, best, marks, c.heading), out / "sweep_design.png"))
     unit = case.SCHEMA[along].unit
     nom = best.nominal
     data = {
@@ -315,11 +315,11 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     bar.close()
     files = [_write_csv(result.table(), out / "montecarlo.csv")]
     if not args.no_plots:
-        from ..output import plots
+        from ..output import plots, studyplots
 
         files.append(
             plots.save(
-                plots.montecarlo_figure(result, c.heading, c["analysis.crosstalk_limit"]), out / "montecarlo.png"
+                studyplots.montecarlo_figure(result, c.heading, c["analysis.crosstalk_limit"]), out / "montecarlo.png"
             )
         )
     stats = {}

@@ -15,7 +15,7 @@ import numpy as np
 from ..analysis import frequency
 from ..io import paper
 from ..machine.case import Case
-from . import plots, summary
+from . import plots, studyplots, summary
 from .document import (
     Block,
     Section,
@@ -434,7 +434,7 @@ def validity_section(inp: Inputs) -> Section:
                 rows,
                 "Validity envelope of the linear model",
             ),
-            figure(plots.check_envelope_figure(result), "Linearisation error over frequency and drive level"),
+            figure(studyplots.check_envelope_figure(result), "Linearisation error over frequency and drive level"),
         ),
     )
 
