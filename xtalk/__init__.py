@@ -60,7 +60,8 @@ imports only from its own layer or a lower one:
   - ``timedomain``: the nonlinear check of a case against its linear model.
   - ``integrator``: fixed-step exponential integrator of the nonlinear model (many records at once).
   - ``virtualtest``: a virtual random-vibration test: H1 and coherence by Welch averaging.
-  - ``discrepancy``: the measurement as a diagnosis target, its noise, the one gap measure.
+  - ``target``: the measurement as a diagnosis target, and its noise.
+  - ``discrepancy``: how far a model is from the target: residuals, the one gap measure.
   - ``candidates``: what may explain a gap: library effects and the case's assumed values.
   - ``fitting``: fit candidates, rank them by BIC, hold-out folds.
   - ``verdict``: stand-ins, plausibility and the verdict of a diagnosis.
@@ -137,6 +138,7 @@ _MODULES: dict[str, str] = {
     "periodic": "analysis.periodic",
     "sweep": "analysis.sweep",
     "synthetic": "analysis.synthetic",
+    "target": "analysis.target",
     "timedomain": "analysis.timedomain",
     "verdict": "analysis.verdict",
     "virtualtest": "analysis.virtualtest",

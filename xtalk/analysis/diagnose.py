@@ -39,30 +39,32 @@ from .candidates import unit_of
 from .diagnosis_output import Overlay, overlay, summary, updated_case_text
 from .discrepancy import (
     DB,
-    MIN_NOISE_POINTS,
-    NOISE_FLOOR,
-    PEAK_AMP_SIGMA,
-    PEAK_FREQ_SIGMA_HZ,
     ChannelGap,
-    Target,
-    check_band,
     compare,
-    estimate_noise,
     format_band,
     gap_db,
     gap_hz,
-    load_target,
     model_response,
     n_residuals,
-    pick_rows,
-    refuse_frf_options,
     residual,
-    target_from_frf,
-    target_from_peaks,
     within_noise,
 )
 from .fitting import EXACT_TIE_BIC, SIGNIFICANT_BIC, TIE_BIC, Fit, fit, folds, holdout, rank
 from .frequency import frf
+from .target import (
+    MIN_NOISE_POINTS,
+    NOISE_FLOOR,
+    PEAK_AMP_SIGMA,
+    PEAK_FREQ_SIGMA_HZ,
+    Target,
+    check_band,
+    estimate_noise,
+    load_target,
+    pick_rows,
+    refuse_frf_options,
+    target_from_frf,
+    target_from_peaks,
+)
 from .verdict import PARTLY_FRACTION, STAND_IN_FRACTION, VERDICTS, is_stand_in, remaining, verdict
 
 __all__ = [
@@ -329,7 +331,7 @@ def as_target(measured: Any, row: str | None = None, noise: float | None = None,
     ----------
     measured : Target, Measurement, sequence of PeakRow, str or Path
         The measurement: a Target is returned as it is, a path is read with
-        :func:`xtalk.analysis.discrepancy.load_target`.
+        :func:`xtalk.analysis.target.load_target`.
     row : str, optional
         Measurement row label of a peak table (file or rows).
     noise : float, optional

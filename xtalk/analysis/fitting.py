@@ -28,7 +28,8 @@ import numpy as np
 from ..errors import InputError
 from ..machine.case import Case
 from .candidates import Candidate
-from .discrepancy import DB, Target, n_residuals, residual
+from .discrepancy import DB, n_residuals, residual
+from .target import Target
 
 __all__ = [
     "EXACT_TIE_BIC",

@@ -17,7 +17,8 @@ import math
 from typing import TYPE_CHECKING
 
 from .candidates import unit_of
-from .discrepancy import ChannelGap, Target, format_band
+from .discrepancy import ChannelGap, format_band
+from .target import Target
 
 if TYPE_CHECKING:
     from .diagnose import Step
