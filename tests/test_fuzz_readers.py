@@ -14,8 +14,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from xtalk import case, measurement, paper, validate
 from xtalk.errors import InputError
+from xtalk.io import measurement, paper, uff
+from xtalk.machine import case, validate
 
 BASIC = (case.CASES_DIR / "basic.toml").read_bytes()
 PEAKS = paper.TABLES_FILE.read_bytes()
@@ -58,7 +59,7 @@ def _uff(binary: bool) -> bytes:
         2 * np.pi * f, measurement.DEFAULT_CHANNELS, h, True, None, "fuzz", ("(m/s^2)/V", "(m/s^2)/V")
     )
     with tempfile.TemporaryDirectory() as tmp:
-        return measurement.write_uff(m, Path(tmp) / "m.uff", binary=binary).read_bytes()
+        return uff.write_uff(m, Path(tmp) / "m.uff", binary=binary).read_bytes()
 
 
 CSV = _frf_csv()
@@ -130,4 +131,4 @@ def test_csv_frf_reader(data):
 @settings(FUZZ, max_examples=60)
 @given(st.one_of(mutated(UFF_ASCII), mutated(UFF_BINARY), st.binary(max_size=300)))
 def test_uff_reader(data):
-    _only_input_errors(measurement.read_uff, data, ".uff")
+    _only_input_errors(uff.read_uff, data, ".uff")

@@ -1,0 +1,330 @@
+"""Machine-readable summaries of the analyses (the `--json` contracts), shared by CLI and reports."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, crosstalk_all, frf, grid, peaks
+from ..analysis.modes import modes
+from ..machine import bearing
+from ..machine.case import Case
+from ..machine.convert import as_plant
+from ..machine.model import Linear, Plant, linearize, matrices
+
+__all__ = [
+    "PAPER_FORCE_N",
+    "bode",
+    "crosstalk_summary",
+    "info",
+    "is_paper_layout",
+    "modes_summary",
+    "nominal_force",
+    "nominal_forces",
+    "peak_entry",
+]
+
+#: The force the paper quotes for e_d = 0.02 V (§5.1) [N].
+PAPER_FORCE_N = 1328.0
+
+
+def is_paper_layout(lin: Linear) -> bool:
+    """True for a model with the paper table's drives and sensors (``e_h``, ``e_v``; ``a_h_center``, ``a_v_edge``).
+
+    Such a model keeps the JSON keys of the paper's tables (``peaks``, ``peaks_vertical_drive``,
+    ``vertical_drive``) beside the per-channel lists every model gets.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    Returns
+    -------
+    bool
+        Whether the paper's keys apply.
+    """
+    return lin.inputs[:2] == ("e_h", "e_v") and {"a_h_center", "a_v_edge"} <= set(lin.outputs)
+
+
+def nominal_forces(model: Case | Plant) -> dict[str, float]:
+    """Blocked-coil force of every driver at the drive level, by input [N].
+
+    Voltage amplifier: Gamma A_m e_d / R (the coil force at zero velocity, and also at the
+    electro-mechanical series resonance where back-EMF and inductive drop cancel). Current
+    amplifier: Gamma G_i e_d.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    dict
+        Input name -> force [N].
+    """
+    plant = as_plant(model, "nominal_forces")
+    e_d = plant.case["drive.level"]
+    voltage = plant.case.get("amplifier.mode") == "voltage"
+    return {
+        d.input: d.force_factor * (d.gain / d.resistance if voltage else d.transconductance) * e_d
+        for d in plant.machine.drivers
+    }
+
+
+def nominal_force(model: Case | Plant) -> float:
+    """Blocked-coil force of the first driver (the paper's horizontal one) at the drive level [N].
+
+    Voltage amplifier: Gamma A_m e_d / R (the coil force at zero velocity, and also at the
+    electro-mechanical series resonance where back-EMF and inductive drop cancel). Current
+    amplifier: Gamma G_i e_d.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    float
+        The force [N].
+
+    """
+    if not isinstance(model, (Case, Plant)):
+        raise TypeError(f"nominal_force: got {type(model).__name__}; expected a Case or a Plant.")
+    return next(iter(nominal_forces(model).values()))
+
+
+def info(model: Case | Plant) -> dict:
+    """Derived quantities and the parameter table of a case.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    dict
+        The ``xtalk info --json`` contract.
+
+    """
+    plant = as_plant(model, "info")
+    case = model if isinstance(model, Case) else plant.case
+    k, _ = matrices(plant)
+    m = plant.machine
+
+    def film(pt) -> dict:
+        p, h0 = pt.pad, pt.h0
+        return {
+            "h0_m": h0,
+            "stiffness_N_per_m": float(bearing.stiffness(p, h0)),
+            "pressure_ratio": float(bearing.pressure_ratio(p, h0)),
+            "load_N": float(bearing.load(p, h0)),
+            "beta": float(bearing.beta(p, h0)),
+            "effective_area_m2": float(p.effective_area),
+        }
+
+    pads = {name: film(pt) for name, pt in m.pads.items()}
+    forces = nominal_forces(plant)
+    voltage = case.get("amplifier.mode") == "voltage"
+    data = {
+        "case": case.name,
+        "title": case.title,
+        "chain": list(case.chain),
+        "machine": {
+            "space": m.space,
+            "coordinates": [{"name": d, "unit": u} for d, u in zip(plant.dofs, plant.dof_units, strict=True)],
+            "bodies": [{"name": b.name, "mass_kg": b.mass, "coordinates": list(b.coordinates)} for b in m.bodies],
+            "films": [{"name": f.name, "group": f.group, "pad": f.pad, "between": list(f.bodies)} for f in m.films],
+            "drivers": [{"input": d.input, "body": d.body, "sensor": d.sensor or None} for d in m.drivers],
+            "sensors": [{"output": s.output, "body": s.body, "quantity": s.quantity} for s in m.sensors],
+            "stiffness_diagonal": [
+                {"coordinate": d, "value": float(k[j, j]), "unit": "N/m" if u == "m" else "N*m/rad"}
+                for j, (d, u) in enumerate(zip(plant.dofs, plant.dof_units, strict=True))
+            ],
+        },
+        "film": next(iter(pads.values())),
+        "pads": pads,
+        "nominal_force_N": next(iter(forces.values())),
+        "nominal_forces_N": forces,
+        "nominal_force_convention": (
+            "blocked-coil force Gamma*A_m*e_d/R of each driver"
+            if voltage
+            else "coil force Gamma*G_i*e_d of each driver"
+        ),
+        "parameters": {
+            key: {"value": v.si, "unit": v.unit, "source": v.source, "file": v.file} for key, v in case.values.items()
+        },
+    }
+    if "theta_t" in plant.dofs and "x_h" in plant.dofs:  # the paper table's quantities
+        theta = plant.dof("theta_t")
+        data["paper_force_N"] = PAPER_FORCE_N
+        data["pitch_stiffness_N_m_per_rad"] = float(k[theta, theta])
+        data["moving_mass_h_kg"] = float(
+            plant.mass[plant.dof("x_t"), plant.dof("x_t")] + plant.mass[plant.dof("x_h"), plant.dof("x_h")]
+        )
+    return data
+
+
+def peak_entry(p: Peak) -> dict:
+    """One channel of a ``peaks`` table in JSON: frequency and amplitude, or null with the reason.
+
+    A structurally zero channel keeps the keys ``freq_hz`` and ``accel_mps2`` (as null), so
+    readers of the numbers do not break, and says why: ``"zero_by_symmetry": true`` and
+    ``"reason": "no coupling: zero by symmetry"``.
+
+    Parameters
+    ----------
+    p : Peak
+        The channel's peak (:func:`xtalk.analysis.frequency.peaks`).
+
+    """
+    if p.zero_by_symmetry:
+        return {"freq_hz": None, "accel_mps2": None, "zero_by_symmetry": True, "reason": ZERO_REASON}
+    return {"freq_hz": p.freq_hz, "accel_mps2": p.amplitude, "zero_by_symmetry": False}
+
+
+def _on_grid(model: Case | Plant, what: str) -> tuple[Case, Linear, np.ndarray, np.ndarray]:
+    """The case, its linear model, the analysis grid [rad/s] and the FRF on it."""
+    plant = as_plant(model, what)
+    case = model if isinstance(model, Case) else plant.case
+    lin = linearize(plant)
+    omega = grid(case)
+    return case, lin, omega, frf(lin, omega)
+
+
+def _channel_entry(lin: Linear, p: Peak) -> dict:
+    """One row of the per-channel peak list: input, output, frequency, amplitude with its unit."""
+    unit = lin.output_units[lin.output(p.output)]
+    row = {"input": p.input, "output": p.output, "unit": unit, **peak_entry(p)}
+    value = row.pop("accel_mps2")
+    row["value"] = value
+    if unit == "m/s^2":
+        row["accel_mps2"] = value
+    return row
+
+
+def bode(model: Case | Plant) -> tuple[dict, dict]:
+    """Peaks of every sensor under every drive, plus the arrays to plot.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    (dict, dict)
+        The ``xtalk bode --json`` contract (``channels``: one entry per input and sensor; the
+        paper's cases also keep ``peaks`` under e_h and ``peaks_vertical_drive`` under e_v), and
+        the arrays the figures need.
+
+    """
+    case, lin, omega, h = _on_grid(model, "bode")
+    e_d = case["drive.level"]
+    by_input = {inp: peaks(lin, omega, e_d, inp, response=h) for inp in lin.inputs}
+
+    def table(result):
+        return {n: peak_entry(p) for n, p in result.items()}
+
+    data: dict = {"case": case.name, "drive_V": e_d}
+    if is_paper_layout(lin):
+        data["peaks"] = table(by_input["e_h"])
+        data["peaks_vertical_drive"] = table(by_input["e_v"])
+    data["channels"] = [_channel_entry(lin, p) for result in by_input.values() for p in result.values()]
+    data["band_hz"] = [float(omega[0] / (2 * np.pi)), float(omega[-1] / (2 * np.pi))]
+    first, *rest = by_input.values()
+    arrays = {"lin": lin, "omega": omega, "response": h, "peaks": first, "by_input": by_input}
+    arrays["peaks_v"] = rest[0] if rest else {}
+    return data, arrays
+
+
+def _ratio_entry(ct: CrossTalk, f: np.ndarray) -> dict:
+    if ct.zero_by_symmetry:  # the same keys, null: its "worst ratio" would be rounding noise
+        return {
+            "peak_ratio": None,
+            "peak_ratio_freq_hz": None,
+            "peak_transfer_mps2_per_V": None,
+            "exceeds_limit_hz": [],
+            "zero_by_symmetry": True,
+            "reason": ZERO_REASON,
+        }
+    k = ct.peak_index
+    return {
+        "peak_ratio": float(ct.ratio[k]),
+        "peak_ratio_freq_hz": float(f[k]),
+        "peak_transfer_mps2_per_V": float(np.abs(ct.transfer).max()),
+        "exceeds_limit_hz": ct.exceeded_hz,
+        "zero_by_symmetry": False,
+    }
+
+
+def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
+    """Worst cross-axis ratio of every drive at every other sensor, and the bands above the limit.
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    (dict, dict)
+        The ``xtalk crosstalk --json`` contract (``ratios``: one entry per drive and cross
+        sensor; the paper's cases also keep e_h's entry at the top level and e_v's under
+        ``vertical_drive``), and the results the figures need.
+
+    """
+    case, lin, omega, h = _on_grid(model, "crosstalk_summary")
+    limit = case["analysis.crosstalk_limit"]
+    results = crosstalk_all(lin, omega, limit, response=h)
+    f = omega / (2 * np.pi)
+    data: dict = {"case": case.name}
+    if is_paper_layout(lin):
+        by_input = {ct.input: ct for ct in results}
+        data.update(_ratio_entry(by_input["e_h"], f))
+        data["limit"] = limit
+        data["vertical_drive"] = _ratio_entry(by_input["e_v"], f)
+    else:
+        data["limit"] = limit
+    data["ratios"] = [
+        {"input": ct.input, "test_output": ct.test_output, "cross_output": ct.cross_output, **_ratio_entry(ct, f)}
+        for ct in results
+    ]
+    return data, {"results": results}
+
+
+def modes_summary(model: Case | Plant) -> tuple[dict, dict]:
+    """Mode table (oscillatory modes sorted by frequency; real poles listed apart).
+
+    Parameters
+    ----------
+    model : Case or Plant
+        The case, or its assembled plant.
+
+    Returns
+    -------
+    (dict, dict)
+        The ``xtalk modes --json`` contract, and the plant and modes the figures need.
+
+    """
+    plant = as_plant(model, "modes_summary")
+    case = model if isinstance(model, Case) else plant.case
+    ms = modes(plant)
+
+    def row(m):
+        return {
+            "freq_hz": m.freq_hz,
+            "damping_ratio": m.damping_ratio,
+            "dominant": m.dominant,
+            "energy": {k: round(v, 6) for k, v in m.energy.items()},
+            "shape": {k: [v.real, v.imag] for k, v in m.shape.items()},
+        }
+
+    data = {
+        "case": case.name,
+        "modes": [row(m) for m in ms if m.oscillatory],
+        "overdamped": [row(m) for m in ms if not m.oscillatory],
+    }
+    return data, {"plant": plant, "modes": ms}
