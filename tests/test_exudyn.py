@@ -2,7 +2,7 @@
 
 The paper's authors checked their model in RecurDyn; this is the equivalent with the open engine
 Exudyn (issue 10 §3). The Exudyn system is built from the case's machine description
-(:func:`xtalk.topology.describe`: bodies, pad types, film pairs, springs, drivers, sensors), not
+(:func:`xtalk.machine.topology.describe`: bodies, pad types, film pairs, springs, drivers, sensors), not
 from xtalk's assembled rows or matrices, by one builder for planar and spatial machines:
 
 - a free body of a planar machine is Exudyn's planar rigid body (x, z and the pitch, exact
@@ -20,7 +20,7 @@ from xtalk's assembled rows or matrices, by one builder for planar and spatial m
   connectors, so wrong eigenfrequencies; on ``Node1D`` it is right.);
 - every opposed film pair is a user-function Cartesian connector between the exact points of its
   two bodies, with the full Eq. (2) law W(h0 + d) - W(h0 - d) along its normal (its own
-  implementation of Eq. (2)-(3) below, :func:`eq2_load`, not :mod:`xtalk.bearing`), plus the
+  implementation of Eq. (2)-(3) below, :func:`eq2_load`, not :mod:`xtalk.machine.bearing`), plus the
   viscous damping of its two films;
 - a translational spring-damper is a user-function connector along its direction;
 - a driver is a prescribed force along its line of action at its point.
@@ -55,7 +55,8 @@ import pytest
 import scipy.linalg as sl
 from exudyn.rigidBodyUtilities import RigidBodyInertia
 
-from xtalk import case, frequency, model, timedomain, topology
+from xtalk.analysis import checkresult, frequency, periodic, timedomain
+from xtalk.machine import case, model, topology
 
 from .conftest import HIDDEN, with_effect
 
@@ -77,7 +78,7 @@ def eq2_load(pad: topology.PadType, h: float) -> float:
     """Film load W(h) = p_s A_e / (1 + K_B h^3 / K_C) of Eq. (2)-(3), from the pad's dimensions [N].
 
     K_B = pi / (6 ln(r_o/r_i)), K_C = pi r_c^4 / (8 l), A_e = pi (r_o^2 - r_i^2) / (2 ln(r_o/r_i));
-    written here from the formula (docs/physics.md §Film law), sharing no code with xtalk.bearing.
+    written here from the formula (docs/physics.md §Film law), sharing no code with xtalk.machine.bearing.
     """
     p = pad.pad
     log = np.log(p.outer_radius / p.inner_radius)
@@ -661,20 +662,20 @@ def exudyn_steady(c: case.Case, drive: Drive) -> tuple[Fundamentals, Fundamental
     return period(0), period(SETTLE_BACK)
 
 
-def xtalk_fundamentals(plant: model.Plant, sol: timedomain.Periodic) -> Fundamentals:
+def xtalk_fundamentals(plant: model.Plant, sol: periodic.Periodic) -> Fundamentals:
     """Sensor and film fundamentals of one of xtalk's periodic steady states (deviations from rest)."""
     n = plant.n_dof
     q, acc = sol.x[:, :n], sol.xdot[:, n : 2 * n]
-    sensors = {name: complex(timedomain.harmonics(acc @ row)[0]) for name, row in plant.sensors.items()}
+    sensors = {name: complex(periodic.harmonics(acc @ row)[0]) for name, row in plant.sensors.items()}
     d = q @ plant.film_rows.T
-    films = {f.name: complex(timedomain.harmonics(d[:, k])[0]) for k, f in enumerate(plant.films)}
+    films = {f.name: complex(periodic.harmonics(d[:, k])[0]) for k, f in enumerate(plant.films)}
     return Fundamentals(sensors, films, float(np.abs(d).max() / plant.h0))
 
 
-def xtalk_periodic(plant: model.Plant, drive: Drive) -> tuple[timedomain.Periodic, dict[str, complex]]:
-    """xtalk's nonlinear model :func:`xtalk.model.rhs` solved for its periodic steady state, and the linear sensors.
+def xtalk_periodic(plant: model.Plant, drive: Drive) -> tuple[periodic.Periodic, dict[str, complex]]:
+    """xtalk's nonlinear model :func:`xtalk.machine.model.rhs` solved for its periodic steady state, and the linear sensors.
 
-    :func:`xtalk.timedomain.periodic` (Fourier collocation, 64 samples per period) on ``model.rhs``
+    :func:`xtalk.analysis.periodic.periodic` (Fourier collocation, 64 samples per period) on ``model.rhs``
     itself, with the linear model as preconditioner; amplitudes of the linear solution as scales.
     """
     lin = model.linearize(plant)
@@ -689,7 +690,7 @@ def xtalk_periodic(plant: model.Plant, drive: Drive) -> tuple[timedomain.Periodi
     def fun(x: np.ndarray, e: np.ndarray) -> np.ndarray:
         return np.array([model.rhs(plant, x[:, k], e[:, k]) for k in range(x.shape[1])]).T
 
-    sol = timedomain.periodic(fun, lin.A, w, e_amp, scale + 1e-300, samples=64)
+    sol = periodic.periodic(fun, lin.A, w, e_amp, scale + 1e-300, samples=64)
     linear = {name: complex(-(w**2) * row @ x_lin[:n]) for name, row in plant.sensors.items()}
     return sol, linear
 
@@ -702,7 +703,7 @@ class SteadyRun:
     exudyn_earlier: Fundamentals  # SETTLE_BACK periods earlier
     xtalk: Fundamentals
     linear: dict[str, complex]  # xtalk's linear model at the same drive [m/s^2]
-    point: timedomain.Point | None  # timedomain.check's point, where it was used
+    point: checkresult.Point | None  # timedomain.check's point, where it was used
     h0: float  # [m]
 
 

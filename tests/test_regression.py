@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xtalk import frequency, model
-from xtalk.summary import bode
+from xtalk.analysis import frequency
+from xtalk.machine import model
+from xtalk.output.summary import bode
 
 from .data.record_regression import FREQ_HZ, variants
 
