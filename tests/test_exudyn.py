@@ -564,6 +564,12 @@ def test_voltage_drive_frf_matches_hand_derived_coil_circuits_on_exudyn_mechanic
 #: run has reached its steady state to well within STEADY_RTOL [1].
 SETTLE_RTOL = 2e-3
 SETTLE_BACK = 10
+#: Channels whose xtalk amplitude is below this fraction of the largest are zero by the table's
+#: symmetry (rounding, ~1e-15 of it); Exudyn must show them as small, below SYMMETRIC_ZERO too [1].
+SYMMETRIC_ZERO = 1e-6
+#: Energy above a quarter of the collocation's samples per period, as a fraction of each live
+#: acceleration channel's: the 64 samples resolve the steady state (timedomain.TAIL_TOL) [1].
+TAIL_TOL = 1e-8
 
 
 @dataclass(frozen=True)
@@ -665,6 +671,7 @@ def exudyn_steady(c: case.Case, drive: Drive) -> tuple[Fundamentals, Fundamental
 def xtalk_fundamentals(plant: model.Plant, sol: periodic.Periodic) -> Fundamentals:
     """Sensor and film fundamentals of one of xtalk's periodic steady states (deviations from rest)."""
     n = plant.n_dof
+    assert set(plant.quantities.values()) == {"acceleration"}
     q, acc = sol.x[:, :n], sol.xdot[:, n : 2 * n]
     sensors = {name: complex(periodic.harmonics(acc @ row)[0]) for name, row in plant.sensors.items()}
     d = q @ plant.film_rows.T
@@ -691,6 +698,10 @@ def xtalk_periodic(plant: model.Plant, drive: Drive) -> tuple[periodic.Periodic,
         return np.array([model.rhs(plant, x[:, k], e[:, k]) for k in range(x.shape[1])]).T
 
     sol = periodic.periodic(fun, lin.A, w, e_amp, scale + 1e-300, samples=64)
+    spectra = [np.abs(np.fft.rfft(sol.xdot[:, n : 2 * n] @ row)) ** 2 for row in plant.sensors.values()]
+    top = max(s.sum() for s in spectra)
+    for spec in spectra:  # the collocation resolves every live channel (symmetric zeros are rounding)
+        assert spec.sum() < SYMMETRIC_ZERO**2 * top or spec[16:].sum() < TAIL_TOL * spec.sum()
     linear = {name: complex(-(w**2) * row @ x_lin[:n]) for name, row in plant.sensors.items()}
     return sol, linear
 
@@ -730,11 +741,6 @@ def three_axis_high_drive(three_axis) -> SteadyRun:
     plant = model.assemble(c)
     sol, linear = xtalk_periodic(plant, THREE_AXIS_DRIVE)
     return SteadyRun(*exudyn_steady(c, THREE_AXIS_DRIVE), xtalk_fundamentals(plant, sol), linear, None, plant.h0)
-
-
-#: Channels whose xtalk amplitude is below this fraction of the largest are zero by the table's
-#: symmetry (rounding, ~1e-15 of it); Exudyn must show them as small, below SYMMETRIC_ZERO too [1].
-SYMMETRIC_ZERO = 1e-6
 
 
 @pytest.fixture(scope="module")
