@@ -235,10 +235,14 @@ def _pad_keys(case: Any, field: str) -> list[str]:
 
 
 def _force_line(case: Any) -> str:
-    key = (case.machine.get("targets") or {}).get("force_line", "")
-    if key not in case.values:
-        raise ValueError("machine.targets.force_line names no parameter key of the case")
-    return key
+    """The key placing the force line of the machine's first driver that names one (``force_line``)."""
+    for name, driver in (case.machine.get("drivers") or {}).items():
+        key = driver.get("force_line", "")
+        if key:
+            if key not in case.values:
+                raise ValueError(f"machine.drivers.{name}.force_line = {key!r} is not a key of the case")
+            return key
+    raise ValueError("no driver of the machine names its force_line key")
 
 
 # --- the library ---------------------------------------------------------------------------------
@@ -266,8 +270,10 @@ LIBRARY: dict[str, Effect] = {
         Effect(
             "force_height",
             "The horizontal force line sits at another height",
-            "Adds delta to geometry.force_height: the lever arm of the horizontal drive about the mass centre, "
-            "so the pitch moment and the vertical edge response scale with it (paper §5.2).",
+            "Adds delta to the key that places the force line of the first driver naming one "
+            "(machine.drivers.<input>.force_line; geometry.force_height for the paper's table): the lever arm of "
+            "the drive about the mass centre, so the pitch moment and the vertical edge response scale with it "
+            "(paper §5.2).",
             {
                 "delta": Param(
                     "m",

@@ -126,7 +126,6 @@ TARGETS = {
     "housing": "guided body that rocks on its mounts (mount_pitch_compliance)",
     "housing_films": "film group between the table and the housing (mount_pitch_compliance)",
     "edge_sensor": "sensor whose transverse sensitivity the effect adds (sensor_cross_axis)",
-    "force_line": "key of the force-line height the effect shifts (force_height)",
 }
 
 _ROTATION_UNITS = {"stiffness": ("N/m", "N*m/rad"), "damping": ("N*s/m", "N*m*s/rad")}
@@ -383,6 +382,9 @@ class Driver:
         Gain of a current amplifier [A/V].
     sensor : str
         Output on this drive's own axis (the test axis of its cross-talk ratio); empty if none.
+    force_line : str
+        Parameter key whose value places this driver's force line (height above the mass
+        centre); the ``force_height`` effect shifts it. Empty if none.
     """
 
     input: str
@@ -395,6 +397,7 @@ class Driver:
     gain: float
     transconductance: float
     sensor: str
+    force_line: str = ""
 
     @property
     def suffix(self) -> str:
@@ -603,9 +606,11 @@ def referenced_keys(machine: Mapping) -> set[str]:
                     for sub in item if isinstance(item, (list, tuple)) else [item]:
                         if form in ("expr", "point", "inertia") and isinstance(sub, str) and sub:
                             keys.update(expression_keys(sub, f"machine.{kind}.{name}.{field}"))
-    for role in ("half_length", "force_line"):
-        if isinstance((machine.get("targets") or {}).get(role), str):
-            keys.add(machine["targets"][role])
+    if isinstance((machine.get("targets") or {}).get("half_length"), str):
+        keys.add(machine["targets"]["half_length"])
+    for part in (machine.get("drivers") or {}).values():  # the key that places a driver's force line
+        if isinstance(part, Mapping) and isinstance(part.get("force_line"), str) and part["force_line"]:
+            keys.add(part["force_line"])
     return keys
 
 
@@ -683,6 +688,15 @@ def _name(raw: object, where: str, known: Mapping | tuple | set | None = None, w
         raise InputError(f"{where} = {raw!r}: expected a name in quotes.")
     if known is not None and raw not in known:
         raise InputError(f"{where} = {raw!r}: no such {what}; expected one of {sorted(known)}.")
+    return raw
+
+
+def _key(case: Case, raw: object, where: str) -> str:
+    """A field that names one parameter key of length unit (a driver's force line)."""
+    if not isinstance(raw, str) or raw not in case.values or case.values[raw].unit != "m":
+        raise InputError(
+            f'{where} = {raw!r}: expected the name of a length key of the case, e.g. "geometry.force_height".'
+        )
     return raw
 
 
@@ -852,6 +866,7 @@ def describe(case: Case) -> Machine:
                 bodies[body].centre if r["at"] == "" else _point(case, r["at"], f"{w}.at"),
                 _vector(r["direction"], f"{w}.direction", space),
                 sensor=_name(r["sensor"], f"{w}.sensor", {s.output for s in sensors}, "sensor") if r["sensor"] else "",
+                force_line=_key(case, r["force_line"], f"{w}.force_line") if r["force_line"] else "",
                 **num,
             )
         )
