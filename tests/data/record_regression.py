@@ -1,7 +1,7 @@
 """Record the paper cases' numbers for the regression test of the general machine.
 
 Run from the project root with the model as it was *before* the machine description replaced the
-hard-coded assembly (commit c732715): ``python tests/data/record_regression.py``. It writes
+hard-coded assembly (commit c732715): ``python -m tests.data.record_regression``. It writes
 ``tests/data/regression_paper.json``: for basic, AFL, OFT and basic with each library effect on
 (the hidden values of ``tests/conftest.py``), the state-space matrices' eigenvalues, the FRF of
 every output/input pair at 40 frequencies (complex), and the peaks of the paper's sensors under
@@ -19,18 +19,8 @@ from xtalk.analysis import frequency
 from xtalk.machine import case, model
 from xtalk.output.summary import bode
 
-HIDDEN = {
-    "oil_film_thickness": {"h0": 55e-6},
-    "force_height": {"delta": 0.004},
-    "supply_pressure": {"p_s": 4.5e6},
-    "table_flexibility": {"frequency": 180.0},
-    "squeeze_film_damping": {"viscosity": 3e-4},
-    "coil_eddy_inductance": {"inductance": 0.3e-3, "resistance": 1.0},
-    "mount_pitch_compliance": {"stiffness": 5e6},
-    "gravity_preload": {"load": 1500.0},
-    "sensor_cross_axis": {"sensitivity": 0.04},
-    "amplifier_bandwidth": {"frequency": 300.0},
-}
+from ..conftest import HIDDEN
+
 FREQ_HZ = np.geomspace(5.0, 200.0, 40)
 
 
