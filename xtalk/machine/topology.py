@@ -27,6 +27,8 @@ the back-EMF ``Gamma g v``; a sensor reads ``g q`` (or its first or second deriv
 from __future__ import annotations
 
 import ast
+import functools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -145,13 +147,19 @@ def _dotted(node: ast.AST) -> str | None:
 
 def _parse(text: str, where: str) -> ast.AST:
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        tree = _parsed(text.strip())
     except SyntaxError:
         raise InputError(
             f"{where} = {text!r}: not an expression; expected parameter keys and numbers joined by + - * /, "
             'e.g. "geometry.force_height + geometry.force_line_shift".'
         ) from None
     return tree.body
+
+
+@functools.lru_cache(maxsize=4096)
+def _parsed(text: str) -> ast.Expression:
+    # every model evaluation of a diagnosis or study reads the same few dozen expressions: parse once
+    return ast.parse(text, mode="eval")
 
 
 def expression_keys(text: str, where: str = "expression") -> list[str]:
@@ -196,44 +204,82 @@ def _evaluate(case: Case, text: object, where: str) -> tuple[float, str | None]:
         raise InputError(f"{where} = {text!r}: expected a number or an expression in quotes.")
     if not isinstance(text, str):
         return float(text), None
-    expression_keys(text, where)  # refuses what is not an expression
+    keys, code = _compiled(text, where)
+    values, units = [], []
+    for name in keys:
+        v = case.values.get(name)
+        if v is None or isinstance(v.si, str):
+            raise InputError(
+                f"{where} = {text!r}: {name} is not a numeric value of case {case.name}; expected a key "
+                f'stated as {name.rsplit(".", 1)[-1]} = {{value = ..., unit = "...", source = "..."}} in '
+                f"[{name.rsplit('.', 1)[0]}]."
+            )
+        values.append(float(v.si))
+        units.append(v.unit)
+    unit = _unit(text, tuple(units), where)
+    return float(eval(code, {"__builtins__": {}}, {f"_k{j}": x for j, x in enumerate(values)})), unit
 
-    def ev(node: ast.AST) -> tuple[float, str | None]:
+
+@functools.lru_cache(maxsize=4096)
+def _compiled(text: str, where: str) -> tuple[tuple[str, ...], object]:
+    """The keys of an expression and its code with the keys as variables ``_k0, _k1, ...``.
+
+    Compiled once per expression: a diagnosis or a study evaluates the same few dozen thousands of times.
+    """
+    keys = tuple(dict.fromkeys(expression_keys(text, where)))  # refuses what is not an expression
+
+    class _Rename(ast.NodeTransformer):
+        def visit_Attribute(self, node: ast.Attribute) -> ast.AST:
+            return ast.copy_location(ast.Name(f"_k{keys.index(_dotted(node))}", ast.Load()), node)
+
+        def visit_Name(self, node: ast.Name) -> ast.AST:
+            return ast.copy_location(ast.Name(f"_k{keys.index(node.id)}", ast.Load()), node)
+
+    tree = _Rename().visit(ast.parse(text.strip(), mode="eval"))
+    return keys, compile(ast.fix_missing_locations(tree), "<machine expression>", "eval")
+
+
+@functools.lru_cache(maxsize=4096)
+def _unit(text: str, units: tuple[str, ...], where: str) -> str | None:
+    """The unit of an expression whose keys have these units, or an error for terms that do not agree."""
+    keys, _ = _compiled(text, where)
+    of = dict(zip(keys, units, strict=True))
+
+    def walk(node: ast.AST) -> tuple[float | None, str | None]:  # (value of a plain number, unit)
         name = _dotted(node)
         if name is not None:
-            if name not in case.values or isinstance(case.values[name].si, str):
-                raise InputError(
-                    f"{where} = {text!r}: {name} is not a numeric value of case {case.name}; expected a key "
-                    f'stated as {name.rsplit(".", 1)[-1]} = {{value = ..., unit = "...", source = "..."}} in '
-                    f"[{name.rsplit('.', 1)[0]}]."
-                )
-            return float(case.values[name].si), case.values[name].unit
+            return None, of[name]
         if isinstance(node, ast.Constant):
             return float(node.value), None
         if isinstance(node, ast.UnaryOp):
-            v, u = ev(node.operand)
-            return (-v if isinstance(node.op, ast.USub) else v), u
+            v, u = walk(node.operand)
+            return (None if v is None else -v), u
         assert isinstance(node, ast.BinOp)  # expression_keys admitted nothing else
-        (a, ua), (b, ub) = ev(node.left), ev(node.right)
+        (a, ua), (b, ub) = walk(node.left), walk(node.right)
+        number = None
+        if a is not None and b is not None:  # two plain numbers: still a plain number
+            number = {ast.Add: a + b, ast.Sub: a - b, ast.Mult: a * b}.get(type(node.op))
+            if number is None:
+                number = a / b if b else None
         if isinstance(node.op, (ast.Add, ast.Sub)):
             if ua != ub and not (ua is None and a == 0) and not (ub is None and b == 0):
                 raise InputError(
                     f"{where} = {text!r}: adds [{ua or 'number'}] and [{ub or 'number'}]; expected terms of one unit "
                     "(a plain number has no unit or source: make it a parameter key)."
                 )
-            return (a + b if isinstance(node.op, ast.Add) else a - b), ua or ub
+            return number, ua or ub
         if isinstance(node.op, ast.Mult):
             if ua is not None and ub is not None:
                 raise InputError(
                     f"{where} = {text!r}: multiplies two keys; expected a key times a number (state a product as "
                     "its own parameter with unit and source)."
                 )
-            return a * b, ua or ub
+            return number, ua or ub
         if ub is not None:
             raise InputError(f"{where} = {text!r}: divides by a key; expected division by a number only.")
-        return a / b, ua
+        return number, ua
 
-    return ev(_parse(text, where))
+    return walk(_parse(text, where))[1]
 
 
 # --- parts -----------------------------------------------------------------------------------------
@@ -614,6 +660,15 @@ def referenced_keys(machine: Mapping) -> set[str]:
     return keys
 
 
+#: The range check of each field kind (what ``check`` in :data:`FIELDS` means).
+_RANGE = {
+    "positive": lambda v: v > 0,
+    "nonnegative": lambda v: v >= 0,
+    "h0": lambda v: 1e-6 <= v <= 1e-3,
+    "any": lambda v: True,
+}
+
+
 def _scalar(case: Case, text: object, where: str, unit: str | tuple[str, ...], check: str) -> float:
     value, got = _evaluate(case, text, where)
     units = (unit,) if isinstance(unit, str) else unit
@@ -624,13 +679,7 @@ def _scalar(case: Case, text: object, where: str, unit: str | tuple[str, ...], c
         )
     if got is not None and got not in units:
         raise InputError(f"{where} = {text!r} is in [{got}]; expected [{' or '.join(units)}].")
-    bad = {
-        "positive": value <= 0,
-        "nonnegative": value < 0,
-        "h0": not 1e-6 <= value <= 1e-3,
-        "any": not np.isfinite(value),
-    }[check]
-    if bad or not np.isfinite(value):
+    if not _RANGE[check](value) or not math.isfinite(value):
         expected = {
             "positive": "a positive value",
             "nonnegative": "a value >= 0",
@@ -648,14 +697,23 @@ def _point(case: Case, raw: object, where: str) -> np.ndarray:
 
 
 def _vector(raw: object, where: str, space: str) -> np.ndarray:
+    if isinstance(raw, list) and all(isinstance(v, (int, float)) for v in raw):
+        return _unit_vector(tuple(raw), where, space)
+    return _unit_vector(raw, where, space)  # type: ignore[arg-type]  # refused there with the message
+
+
+@functools.lru_cache(maxsize=4096)
+def _unit_vector(raw: object, where: str, space: str) -> np.ndarray:
     ok = isinstance(raw, (list, tuple)) and len(raw) == 3
     ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw)  # type: ignore[union-attr]
     v = np.array(raw, dtype=float) if ok else np.zeros(3)
     if not ok or not np.all(np.isfinite(v)) or not np.any(v):
         raise InputError(f"{where} = {raw!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
     if space == "planar" and v[1] != 0 and "rotation" not in where:
-        raise InputError(f"{where} = {raw!r}: a planar machine moves in the x-z plane; expected y = 0.")
-    return v / np.linalg.norm(v)
+        raise InputError(f"{where} = {list(raw)!r}: a planar machine moves in the x-z plane; expected y = 0.")
+    unit = v / np.linalg.norm(v)
+    unit.flags.writeable = False  # shared by every machine read from the same text
+    return unit
 
 
 def _inertia(case: Case, raw: object, where: str, space: str) -> np.ndarray:
