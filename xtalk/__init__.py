@@ -39,6 +39,7 @@ Modules, in the one direction imports flow (``tests/test_imports.py``):
 - ``bearing``: Eq. (2) film load, stiffness, squeeze damping.
 - ``topology``: the machine description of a case (bodies, films, springs, drivers, sensors).
 - ``model``: assembly, nonlinear right-hand side, linearisation.
+- ``batchmodel``: the linear models of many parameter points at once (batched assembly).
 - ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
 - ``validate``: a case whose values make the model non-finite, with the keys responsible.
 - ``budget``: memory and time estimates that refuse what would not fit (``--force-large``).
@@ -82,6 +83,7 @@ _ENTRY_POINTS: dict[str, tuple[str, str]] = {
 }
 
 _MODULES = (
+    "batchmodel",
     "bearing",
     "budget",
     "calibrate",

@@ -23,15 +23,15 @@ class Pad:
 
     Attributes
     ----------
-    supply_pressure : float
+    supply_pressure : float or numpy.ndarray
         Supply pressure p_s ahead of the capillary restrictor [Pa].
-    outer_radius : float
+    outer_radius : float or numpy.ndarray
         Outer radius of the pad land r_o [m].
-    inner_radius : float
+    inner_radius : float or numpy.ndarray
         Inner radius of the land (recess radius) r_i [m].
-    capillary_radius : float
+    capillary_radius : float or numpy.ndarray
         Radius of the capillary restrictor r_c [m].
-    capillary_length : float
+    capillary_length : float or numpy.ndarray
         Length of the capillary restrictor l [m].
 
     """
@@ -45,9 +45,9 @@ class Pad:
     def __post_init__(self) -> None:
         for name in ("supply_pressure", "outer_radius", "inner_radius", "capillary_radius", "capillary_length"):
             value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
+            if not np.all(np.isfinite(value)) or np.any(np.asarray(value) <= 0):
                 raise ValueError(f"Pad.{name} must be a positive number, got {value!r}")
-        if self.inner_radius >= self.outer_radius:
+        if np.any(np.asarray(self.inner_radius) >= self.outer_radius):
             raise ValueError(
                 f"Pad.inner_radius ({self.inner_radius!r} m) must be smaller than "
                 f"Pad.outer_radius ({self.outer_radius!r} m)"

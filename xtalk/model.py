@@ -32,19 +32,28 @@ __all__ = [
     "DOFS",
     "DOF_UNITS",
     "INPUTS",
+    "PAD_FIELDS",
     "Connection",
     "Electrical",
     "Linear",
     "Plant",
     "assemble",
+    "builder",
+    "circuits",
+    "electrical_states",
+    "film_tangent",
     "gaps",
     "generalised_forces",
     "jacobian_fd",
     "linearize",
     "matrices",
+    "output_signals",
     "pad",
+    "parts",
     "rhs",
     "rhs_many",
+    "row_sum",
+    "state_space",
     "statespace",
 ]
 
@@ -320,69 +329,198 @@ class _Builder:
         return row
 
 
-def _electrical(b: _Builder, dofs: tuple[str, ...]) -> tuple[Electrical, np.ndarray]:
-    """Coil circuits (Eq. 5-7) of every driver with the amplifier and eddy-current options."""
-    c = b.case
-    drivers = b.machine.drivers
-    nd = len(drivers)
-    gam = np.array([d.force_factor for d in drivers])
-    ind = np.array([d.inductance for d in drivers])
-    res = np.array([d.resistance for d in drivers])
-    coil = np.array([b.row(b.machine.point_row(d.body, d.at, d.direction)) for d in drivers]).reshape(nd, len(dofs))
+def electrical_states(
+    drivers: tuple[topology.Driver, ...], current: bool, eddy: bool, amplifier: bool
+) -> tuple[str, ...]:
+    """Names of the electrical states: coil currents, eddy-current branches, amplifier lags.
+
+    Parameters
+    ----------
+    drivers : tuple of topology.Driver
+        The machine's drivers.
+    current : bool
+        Current-mode amplifier.
+    eddy : bool
+        The eddy-current branch (voltage mode only).
+    amplifier : bool
+        A finite amplifier bandwidth.
+
+    """
     names = [f"i_{d.suffix}" for d in drivers]
-    if b.eddy is not None and c.get("amplifier.mode") == "voltage":
+    if eddy and not current:
         names += [f"i2_{d.suffix}" for d in drivers]
-    if b.amplifier_bandwidth is not None:
+    if amplifier:
         names += [f"u_{d.suffix}" for d in drivers]
-    ne = len(names)
+    return tuple(names)
+
+
+def circuits(
+    parts: dict[str, np.ndarray],
+    current: bool,
+    eddy: tuple[float, float] | None = None,
+    amplifier_bandwidth: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Coil circuits (Eq. 5-7) of every driver with the amplifier and eddy-current options.
+
+    The one formula of the electrical part, for one model or, with leading batch axes on every
+    array of ``parts``, for many (:mod:`xtalk.batchmodel`).
+
+    Parameters
+    ----------
+    parts : dict
+        :func:`parts` of the machine: ``force_factor`` [T*m], ``inductance`` [H], ``resistance``
+        [ohm], ``gain`` [V/V], ``transconductance`` [A/V] (each (..., n_drivers)), ``coil`` rows
+        (..., n_drivers, n_dof) [m per unit DOF], ``current_bandwidth`` (...) [Hz].
+    current : bool
+        Current-mode amplifier (else voltage mode).
+    eddy : (float, float), optional
+        Eddy-current branch inductance [H] and resistance [ohm].
+    amplifier_bandwidth : float, optional
+        Amplifier bandwidth [rad/s].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``A`` [1/s], ``V``, ``B``, ``F`` [N/A] and the inductance weights [H] of :class:`Electrical`.
+
+    """
+    gam, ind, res, coil = parts["force_factor"], parts["inductance"], parts["resistance"], parts["coil"]
+    lead, nd, n = gam.shape[:-1], gam.shape[-1], coil.shape[-1]
+    ne = nd * (1 + (eddy is not None and not current) + (amplifier_bandwidth is not None))
+    k = ne - nd  # the amplifier states come last
     eye = np.eye(nd)
-    a = np.zeros((ne, ne))
-    v = np.zeros((ne, len(dofs)))
-    bm = np.zeros((ne, nd))
-    f = np.zeros((len(dofs), ne))
-    f[:, :nd] = coil.T * gam
-    weights = np.zeros(ne)
-    weights[:nd] = ind
-    if c.get("amplifier.mode") == "current":
-        if b.eddy is not None:
-            raise InputError(
-                f"{c.chain[-1]}: effects.coil_eddy_inductance has no effect with amplifier.mode = current (the current "
-                "loop sets the coil current whatever the coil impedance); expected amplifier.mode = voltage or no "
-                "[effects.coil_eddy_inductance]."
-            )
+    a = np.zeros((*lead, ne, ne))
+    v = np.zeros((*lead, ne, n))
+    bm = np.zeros((*lead, ne, nd))
+    f = np.zeros((*lead, n, ne))
+    f[..., :nd] = np.swapaxes(coil, -1, -2) * gam[..., None, :]
+    weights = np.zeros((*lead, ne))
+    weights[..., :nd] = ind
+    if current:
         # a current loop of bandwidth w_c forces i -> G_i e and rejects back-EMF; a finite amplifier
         # bandwidth is a second lag in series: r' = w_a (G_i e - r), i' = w_c (r - i)
-        w_c = 2 * np.pi * c["amplifier.current_bandwidth"]
-        g_i = np.diag([d.transconductance for d in drivers])
-        a[:nd, :nd] = -w_c * eye
-        if b.amplifier_bandwidth is None:
-            bm[:nd, :] = w_c * g_i
+        w_c = 2 * np.pi * np.asarray(parts["current_bandwidth"])[..., None, None]
+        g_i = eye * parts["transconductance"][..., None, :]
+        a[..., :nd, :nd] = -w_c * eye
+        if amplifier_bandwidth is None:
+            bm[..., :nd, :] = w_c * g_i
         else:
-            k = names.index(f"u_{drivers[0].suffix}")
-            a[:nd, k : k + nd] = w_c * eye
-            a[k : k + nd, k : k + nd] = -b.amplifier_bandwidth * eye
-            bm[k : k + nd, :] = b.amplifier_bandwidth * g_i
-        return Electrical(tuple(names), a, v, bm, f, weights), gam
+            a[..., :nd, k : k + nd] = w_c * eye
+            a[..., k : k + nd, k : k + nd] = -amplifier_bandwidth * eye
+            bm[..., k : k + nd, :] = amplifier_bandwidth * g_i
+        return a, v, bm, f, weights
     # voltage drive: L di/dt = u - R i - Gamma xdot (- R2 (i - i2) with the eddy branch)
-    a[:nd, :nd] = np.diag(-res / ind)
-    v[:nd] = -(coil.T * (gam / ind)).T
-    if b.eddy is not None:
-        l2, r2 = b.eddy
-        a[:nd, :nd] += np.diag(np.full(nd, -r2) / ind)
-        a[:nd, nd : 2 * nd] = np.diag(np.full(nd, r2) / ind)
-        a[nd : 2 * nd, :nd] = eye * r2 / l2
-        a[nd : 2 * nd, nd : 2 * nd] = -eye * r2 / l2
-        weights[nd : 2 * nd] = l2
-    gain = np.array([d.gain for d in drivers])
-    if b.amplifier_bandwidth is not None:
-        k = names.index(f"u_{drivers[0].suffix}")
-        w_a = b.amplifier_bandwidth
-        a[:nd, k : k + nd] = np.diag(1 / ind)
-        a[k : k + nd, k : k + nd] = -w_a * eye
-        bm[k : k + nd, :] = w_a * np.diag(gain)
+    a[..., :nd, :nd] = eye * (-res / ind)[..., None, :]
+    v[..., :nd, :] = -(coil * (gam / ind)[..., :, None])
+    if eddy is not None:
+        l2, r2 = eddy
+        a[..., :nd, :nd] += eye * (np.full(nd, -r2) / ind)[..., None, :]
+        a[..., :nd, nd : 2 * nd] = eye * (np.full(nd, r2) / ind)[..., None, :]
+        a[..., nd : 2 * nd, :nd] = eye * r2 / l2
+        a[..., nd : 2 * nd, nd : 2 * nd] = -eye * r2 / l2
+        weights[..., nd : 2 * nd] = l2
+    gain = parts["gain"]
+    if amplifier_bandwidth is not None:
+        w_a = amplifier_bandwidth
+        a[..., :nd, k : k + nd] = eye * (1 / ind)[..., None, :]
+        a[..., k : k + nd, k : k + nd] = -w_a * eye
+        bm[..., k : k + nd, :] = w_a * (eye * gain[..., None, :])
     else:
-        bm[:nd, :] = np.diag(gain / ind)
-    return Electrical(tuple(names), a, v, bm, f, weights), gam
+        bm[..., :nd, :] = eye * (gain / ind)[..., None, :]
+    return a, v, bm, f, weights
+
+
+def _electrical(b: _Builder, p: dict[str, np.ndarray]) -> Electrical:
+    """The electrical part of a built plant (:func:`circuits` with the effects' options)."""
+    current = b.case.get("amplifier.mode") == "current"
+    if current and b.eddy is not None:
+        raise InputError(
+            f"{b.case.chain[-1]}: effects.coil_eddy_inductance has no effect with amplifier.mode = current (the current "
+            "loop sets the coil current whatever the coil impedance); expected amplifier.mode = voltage or no "
+            "[effects.coil_eddy_inductance]."
+        )
+    names = electrical_states(b.machine.drivers, current, b.eddy is not None, b.amplifier_bandwidth is not None)
+    return Electrical(names, *circuits(p, current, b.eddy, b.amplifier_bandwidth))
+
+
+#: Fields of a pad type, in the order of the last axis of ``parts(...)["pad"]``.
+PAD_FIELDS = ("supply_pressure", "outer_radius", "inner_radius", "capillary_radius", "capillary_length")
+
+
+def parts(b: _Builder) -> dict[str, np.ndarray]:
+    """The numbers of a built machine as arrays, in coordinate order: what the matrices are made of.
+
+    Each is affine in the case's parameter keys while no effect acts (the machine description
+    allows only sums of keys times numbers, :mod:`xtalk.topology`), which is what lets
+    :mod:`xtalk.batchmodel` evaluate them for many points at once.
+
+    Parameters
+    ----------
+    b : _Builder
+        The machine under construction (after any effects).
+
+    Returns
+    -------
+    dict
+        ``mass`` (n_dof x n_dof) [kg, kg*m^2]; ``rows`` (n_conn x n_dof) [m per unit DOF];
+        ``stiffness`` of the springs (0 for films) [N/m]; ``damping`` (films: both films)
+        [N*s/m]; per film ``pad`` (n_film x 5, :data:`PAD_FIELDS`) [Pa, m] and ``h0`` [m];
+        ``sensors`` rows (n_sensor x n_dof); per driver ``coil`` rows, ``force_factor`` [T*m],
+        ``inductance`` [H], ``resistance`` [ohm], ``gain`` [V/V], ``transconductance`` [A/V];
+        ``current_bandwidth`` [Hz] (0 in voltage mode).
+
+    """
+    m, c = b.machine, b.case
+    n, nc, nd = len(b.dofs), len(b.connections), len(m.drivers)
+    mass = np.diag(b.masses)
+    k = 0
+    for body in m.bodies:  # a spatial body's full inertia tensor (off-diagonal products of inertia)
+        if body.free and m.space == "spatial":
+            mass[k + 3 : k + 6, k + 3 : k + 6] = body.inertia
+        k += len(body.coordinates)
+    pads = [m.pads[con["pad"]] for con in b.connections if con["film"]]
+    current = c.get("amplifier.mode") == "current"
+    return {
+        "mass": mass,
+        "rows": np.array([b.row(con["g"]) for con in b.connections]).reshape(nc, n),
+        "stiffness": np.array([con["stiffness"] for con in b.connections], dtype=float),
+        "damping": np.array([con["damping"] for con in b.connections], dtype=float),
+        "pad": np.array([[getattr(pt.pad, f) for f in PAD_FIELDS] for pt in pads]).reshape(len(pads), 5),
+        "h0": np.array([pt.h0 for pt in pads], dtype=float),
+        "sensors": np.array([b.row(r) for r in b.sensors.values()]).reshape(len(b.sensors), n),
+        "coil": np.array([b.row(m.point_row(d.body, d.at, d.direction)) for d in m.drivers]).reshape(nd, n),
+        **{
+            f: np.array([getattr(d, f) for d in m.drivers], dtype=float)
+            for f in ("force_factor", "inductance", "resistance", "gain", "transconductance")
+        },
+        "current_bandwidth": np.array(float(c["amplifier.current_bandwidth"]) if current else 0.0),
+    }
+
+
+def film_tangent(
+    pad: bearing.Pad, h0: np.ndarray, d0: np.ndarray, viscosity: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tangent stiffness [N/m] and squeeze damping [N*s/m] of opposed film pairs at closing displacements d0.
+
+    Elementwise, so it serves one model's films or a batch's (:mod:`xtalk.batchmodel`).
+
+    Parameters
+    ----------
+    pad : bearing.Pad
+        Pad geometry (scalars or arrays broadcasting with h0).
+    h0 : numpy.ndarray
+        Initial film thickness of each pair [m].
+    d0 : numpy.ndarray
+        Closing displacement of each pair at the equilibrium [m].
+    viscosity : float, optional
+        Oil viscosity of the squeeze-film effect [Pa*s]; None: no squeeze damping.
+
+    """
+    k = bearing.stiffness(pad, h0 - d0) + bearing.stiffness(pad, h0 + d0)
+    if viscosity is None:
+        return k, np.zeros_like(k)
+    c = bearing.squeeze_damping(pad, h0 - d0, viscosity) + bearing.squeeze_damping(pad, h0 + d0, viscosity)
+    return k, c
 
 
 def _body_units(m: topology.Machine) -> list[str]:
@@ -395,26 +533,18 @@ def _body_units(m: topology.Machine) -> list[str]:
     return units
 
 
-def assemble(case: Case) -> Plant:
-    """Build the plant of a case (bodies, connections, coils, sensors), applying its effects.
+def builder(case: Case, machine: topology.Machine) -> _Builder:
+    """The machine's bodies, films, springs and sensors, before any effect edits them.
 
     Parameters
     ----------
     case : Case
-        The case; its ``[machine]`` table says what to build (:func:`xtalk.topology.describe`).
+        The case.
+    machine : topology.Machine
+        Its machine (:func:`xtalk.topology.describe`).
 
     """
-    from . import effects as fx
-
-    active = case.effects
-    overrides: dict[str, float] = {}
-    for eid, params in active.items():
-        effect = fx.LIBRARY[eid]
-        if effect.overrides is not None:
-            overrides.update(effect.overrides(case, params))
-    if overrides:
-        case = case.with_values(overrides, source="effect", record=False)
-    m = topology.describe(case)
+    m = machine
     masses: list[float] = []
     for body in m.bodies:
         masses += [body.mass] if not body.free else [body.mass] * (2 if m.space == "planar" else 3)
@@ -437,52 +567,64 @@ def assemble(case: Case) -> Plant:
             g = m.connection_row(s.bodies, s.at, s.direction)
         b.add_connection(s.name, g, s.stiffness, s.damping)
     b.sensors = {s.output: m.point_row(s.body, s.at, s.direction) for s in m.sensors}
+    return b
+
+
+def assemble(case: Case) -> Plant:
+    """Build the plant of a case (bodies, connections, coils, sensors), applying its effects.
+
+    Parameters
+    ----------
+    case : Case
+        The case; its ``[machine]`` table says what to build (:func:`xtalk.topology.describe`).
+
+    """
+    from . import effects as fx
+
+    active = case.effects
+    overrides: dict[str, float] = {}
+    for eid, params in active.items():
+        effect = fx.LIBRARY[eid]
+        if effect.overrides is not None:
+            overrides.update(effect.overrides(case, params))
+    if overrides:
+        case = case.with_values(overrides, source="effect", record=False)
+    m = topology.describe(case)
+    b = builder(case, m)
     for eid, params in active.items():
         effect = fx.LIBRARY[eid]
         if effect.apply is not None:
             effect.apply(b, params)
-    dofs = tuple(b.dofs)
-    elec, gam = _electrical(b, dofs)
-    rows = [b.row(c["g"]) for c in b.connections]
+    p = parts(b)
+    elec = _electrical(b, p)
+    rows = list(p["rows"])
     preload = b.row(b.forces)
     film_idx = [j for j, c in enumerate(b.connections) if c["film"]]
     pads = [m.pads[b.connections[j]["pad"]] for j in film_idx]
     film_pad = _stack([pt.pad for pt in pads])
-    film_h0 = np.array([pt.h0 for pt in pads])
+    film_h0 = p["h0"]
     q0 = _equilibrium(case, film_pad, film_h0, rows, b.connections, preload)
     # tangent stiffness (and squeeze damping) of every film at its equilibrium gaps, in one call
     d0 = np.array([rows[j] @ q0 for j in film_idx])
-    k_film = bearing.stiffness(film_pad, film_h0 - d0) + bearing.stiffness(film_pad, film_h0 + d0)
-    c_film = np.zeros_like(d0)
-    if b.squeeze_viscosity is not None:
-        c_film = bearing.squeeze_damping(film_pad, film_h0 - d0, b.squeeze_viscosity) + bearing.squeeze_damping(
-            film_pad, film_h0 + d0, b.squeeze_viscosity
-        )
-    stiff = [c["stiffness"] for c in b.connections]
-    damp = [c["damping"] for c in b.connections]
-    for n, j in enumerate(film_idx):
-        stiff[j], damp[j] = float(k_film[n]), damp[j] + float(c_film[n])
+    k_film, c_film = film_tangent(film_pad, film_h0, d0, b.squeeze_viscosity)
+    stiff, damp = p["stiffness"].copy(), p["damping"].copy()
+    stiff[film_idx] = k_film
+    damp[film_idx] += c_film
     connections = [
-        Connection(c["name"], g, k, cd, c["film"]) for c, g, k, cd in zip(b.connections, rows, stiff, damp, strict=True)
+        Connection(c["name"], g, float(k), float(cd), c["film"])
+        for c, g, k, cd in zip(b.connections, rows, stiff, damp, strict=True)
     ]
-    mass = np.diag(b.masses)
-    k = 0
-    for body in m.bodies:  # a spatial body's full inertia tensor (off-diagonal products of inertia)
-        n = len(body.coordinates)
-        if body.free and m.space == "spatial":
-            mass[k + 3 : k + 6, k + 3 : k + 6] = body.inertia
-        k += n
     first = next(iter(m.pads.values()))
     return Plant(
         case=case,
-        dofs=dofs,
-        mass=mass,
+        dofs=tuple(b.dofs),
+        mass=p["mass"],
         connections=tuple(connections),
         pad=first.pad,
         h0=float(film_h0.min()),
         electrical=elec,
-        force_factor=gam,
-        sensors={name: b.row(r) for name, r in b.sensors.items()},
+        force_factor=p["force_factor"],
+        sensors=dict(zip(b.sensors, p["sensors"], strict=True)),
         preload=preload,
         q0=q0,
         effects=tuple(active),
@@ -606,6 +748,20 @@ def gaps(plant: Plant, q: np.ndarray) -> dict[str, tuple[float, float]]:
     return {c.name: (plant.h0 - c.g @ q, plant.h0 + c.g @ q) for c in plant.films}
 
 
+def row_sum(rows: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``sum_j w_j g_j^T g_j``: a stiffness or damping matrix from connection rows (leading batch axes allowed).
+
+    Parameters
+    ----------
+    rows : numpy.ndarray
+        Connection rows, shape (..., n_conn, n_dof) [m per unit DOF].
+    weights : numpy.ndarray
+        Stiffness or damping of each connection, shape (..., n_conn) [N/m or N*s/m].
+
+    """
+    return (np.swapaxes(rows, -1, -2) * weights[..., None, :]) @ rows
+
+
 def matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
     """Tangent stiffness K and damping C of the mechanical coordinates about the equilibrium q0.
 
@@ -615,9 +771,7 @@ def matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
         The plant.
 
     """
-    k = (plant.rows.T * plant.stiffness) @ plant.rows
-    c = (plant.rows.T * plant.damping) @ plant.rows
-    return k, c
+    return row_sum(plant.rows, plant.stiffness), row_sum(plant.rows, plant.damping)
 
 
 @dataclass(frozen=True)
@@ -668,6 +822,98 @@ class Linear:
         return self.inputs.index(name)
 
 
+def output_signals(
+    sensors: dict[str, str], inputs: tuple[str, ...], films: tuple[str, ...]
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Output names and units of the linear model: sensors, then current and force per input, then film gaps.
+
+    Parameters
+    ----------
+    sensors : dict
+        Sensor output name -> quantity (``acceleration``, ``velocity``, ``displacement``).
+    inputs : tuple of str
+        Input names.
+    films : tuple of str
+        Film pair names.
+
+    """
+    names = [*sensors]
+    units = [topology.QUANTITIES[q] for q in sensors.values()]
+    for inp in inputs:
+        names += [f"i_{inp[2:]}", f"f_{inp[2:]}"]
+        units += ["A", "N"]
+    names += [f"d_{f}" for f in films]
+    units += ["m"] * len(films)
+    return tuple(names), tuple(units)
+
+
+def state_space(
+    mass_inv: np.ndarray,
+    k: np.ndarray,
+    c: np.ndarray,
+    electrical: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    sensors: np.ndarray,
+    quantities: tuple[str, ...],
+    force_factor: np.ndarray,
+    film_rows: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The state-space matrices from the mechanical and electrical parts (leading batch axes allowed).
+
+    The one formula of :func:`linearize`, also used for a batch of models by :mod:`xtalk.batchmodel`.
+    Outputs in the order of :func:`output_signals`.
+
+    Parameters
+    ----------
+    mass_inv : numpy.ndarray
+        Inverse mass matrix (..., n, n) [1/kg, 1/(kg*m^2)].
+    k, c : numpy.ndarray
+        Tangent stiffness and damping (..., n, n) [N/m, N*s/m].
+    electrical : tuple of numpy.ndarray
+        ``A``, ``V``, ``B``, ``F`` of :class:`Electrical`, with the same leading axes.
+    sensors : numpy.ndarray
+        Sensor rows (..., n_sensor, n) [m per unit DOF].
+    quantities : tuple of str
+        Quantity of each sensor.
+    force_factor : numpy.ndarray
+        Gamma of each driver (..., n_input) [T*m].
+    film_rows : numpy.ndarray
+        Rows of the film pairs (..., n_film, n) [m per unit DOF].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        A, B, C, D.
+
+    """
+    el_a, el_v, el_b, el_f = electrical
+    lead, n = mass_inv.shape[:-2], mass_inv.shape[-1]
+    ne, ni = el_a.shape[-1], el_b.shape[-1]
+    nx, ns, nf = 2 * n + ne, sensors.shape[-2], film_rows.shape[-2]
+    a = np.zeros((*lead, nx, nx))
+    b = np.zeros((*lead, nx, ni))
+    a[..., :n, n : 2 * n] = np.eye(n)
+    a[..., n : 2 * n, :n] = -mass_inv @ k
+    a[..., n : 2 * n, n : 2 * n] = -mass_inv @ c
+    a[..., n : 2 * n, 2 * n :] = mass_inv @ el_f
+    a[..., 2 * n :, n : 2 * n] = el_v
+    a[..., 2 * n :, 2 * n :] = el_a
+    b[..., 2 * n :, :] = el_b
+    cm = np.zeros((*lead, ns + 2 * ni + nf, nx))
+    d = np.zeros((*lead, ns + 2 * ni + nf, ni))
+    q = np.array(quantities)
+    acc = np.flatnonzero(q == "acceleration")
+    cm[..., acc, :] = sensors[..., acc, :] @ a[..., n : 2 * n, :]
+    d[..., acc, :] = sensors[..., acc, :] @ b[..., n : 2 * n, :]
+    for quantity, at in (("displacement", 0), ("velocity", n)):
+        rows = np.flatnonzero(q == quantity)
+        cm[..., rows, at : at + n] = sensors[..., rows, :]
+    for j in range(ni):
+        cm[..., ns + 2 * j, 2 * n + j] = 1.0
+        cm[..., ns + 2 * j + 1, 2 * n + j] = force_factor[..., j]
+    cm[..., ns + 2 * ni :, :n] = film_rows
+    return a, b, cm, d
+
+
 def linearize(plant: Plant) -> Linear:
     """Linearise the plant about its equilibrium (equal film gaps h0 unless preloaded).
 
@@ -677,50 +923,17 @@ def linearize(plant: Plant) -> Linear:
         The plant (:func:`assemble`).
 
     """
-    n = plant.n_dof
     el = plant.electrical
-    ne = len(el.states)
-    nx = 2 * n + ne
     k, c = matrices(plant)
-    minv = plant.mass_inv
-    a = np.zeros((nx, nx))
-    ni = len(plant.inputs)
-    b = np.zeros((nx, ni))
-    a[:n, n : 2 * n] = np.eye(n)
-    a[n : 2 * n, :n] = -minv @ k
-    a[n : 2 * n, n : 2 * n] = -minv @ c
-    a[n : 2 * n, 2 * n :] = minv @ el.F
-    a[2 * n :, n : 2 * n] = el.V
-    a[2 * n :, 2 * n :] = el.A
-    b[2 * n :, :] = el.B
-    rows, dee, names, units = [], [], [], []
-    for name, s in plant.sensors.items():
-        quantity = plant.quantities.get(name, "acceleration")
-        if quantity == "acceleration":
-            rows.append(s @ a[n : 2 * n])
-            dee.append(s @ b[n : 2 * n])
-        else:
-            row = np.zeros(nx)
-            row[(0 if quantity == "displacement" else n) : (n if quantity == "displacement" else 2 * n)] = s
-            rows.append(row)
-            dee.append(np.zeros(ni))
-        names.append(name)
-        units.append(topology.QUANTITIES[quantity])
-    for j, inp in enumerate(plant.inputs):
-        cur = np.zeros(nx)
-        cur[2 * n + j] = 1.0
-        rows += [cur, plant.force_factor[j] * cur]
-        dee += [np.zeros(ni), np.zeros(ni)]
-        names += [f"i_{inp[2:]}", f"f_{inp[2:]}"]
-        units += ["A", "N"]
-    for film in plant.films:
-        row = np.zeros(nx)
-        row[:n] = film.g
-        rows.append(row)
-        dee.append(np.zeros(ni))
-        names.append(f"d_{film.name}")
-        units.append("m")
-    return Linear(a, b, np.array(rows), np.array(dee), plant.states, plant.inputs, tuple(names), tuple(units))
+    quantities = {name: plant.quantities.get(name, "acceleration") for name in plant.sensors}
+    sensors = np.array(list(plant.sensors.values())).reshape(len(plant.sensors), plant.n_dof)
+    film_rows = plant.film_rows.reshape(len(plant.films), plant.n_dof)
+    a, b, cm, d = state_space(
+        plant.mass_inv, k, c, (el.A, el.V, el.B, el.F), sensors, tuple(quantities.values()), plant.force_factor,
+        film_rows,
+    )  # fmt: skip
+    names, units = output_signals(quantities, plant.inputs, tuple(f.name for f in plant.films))
+    return Linear(a, b, cm, d, plant.states, plant.inputs, names, units)
 
 
 def jacobian_fd(plant: Plant, step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
