@@ -65,9 +65,9 @@ def test_batch_equals_single_case_models(name, keys, mode):
     assert batch.A.shape[0] == 12
     for p, row in enumerate(points):
         ref = model.linearize(model.assemble(base.with_values(dict(zip(keys, row, strict=True)))))
-        assert (batch.states, batch.inputs, batch.outputs, batch.output_units) == (
-            ref.states, ref.inputs, ref.outputs, ref.output_units,
-        )  # fmt: skip
+        lin = batch.model(p)
+        for signal in ("states", "inputs", "outputs", "output_units", "state_units", "sensors", "axes"):
+            assert getattr(lin, signal) == getattr(ref, signal)
         for m in "ABCD":
             _agree(getattr(batch, m)[p], getattr(ref, m), f"{name} {mode} point {p} {m}")
     assert np.array_equal(batch.drive, np.full(12, base["drive.level"]))
