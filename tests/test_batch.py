@@ -103,3 +103,13 @@ def test_bad_values_are_refused_as_the_single_case_path_refuses_them():
         batchmodel.linearize_batch(base, ("no.such_key",), np.array([[1.0]]))
     with pytest.raises(InputError, match="choice"):
         batchmodel.linearize_batch(base, ("amplifier.mode",), np.array([[1.0]]))
+
+
+def test_studies_say_how_their_models_were_built():
+    from xtalk import sweep
+
+    base = case.load("basic").with_values({"analysis.points": 50})
+    axis = sweep.Axis("bearing.h0", np.array([40e-6, 50e-6]))
+    assert sweep.run_sweep(base, [axis]).assembly == "batched"
+    flexible = base.with_values({"effects.table_flexibility.frequency": 150.0})
+    assert "table_flexibility" in sweep.run_sweep(flexible, [axis]).assembly

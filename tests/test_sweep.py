@@ -88,11 +88,12 @@ def test_batched_frf_matches_python_control():
 
     base = case.load("basic").with_values(SMALL)
     points = np.array([[30e-6, -0.01], [45e-6, 0.0078], [90e-6, 0.02]])
-    lins, _ = batch.build(base, ("bearing.h0", "geometry.force_height"), points)
+    lins = batch.build(base, ("bearing.h0", "geometry.force_height"), points)
     omega = frequency.grid(base)
     chans = [("a_h_center", "e_h"), ("a_v_edge", "e_h"), ("a_v_edge", "e_v")]
     ours = batch.frf_batch(lins, omega, chans)
-    for p, lin in enumerate(lins):
+    for p in range(len(lins)):
+        lin = lins.model(p)
         ref = control.frequency_response(model.statespace(lin), omega).complex
         for j, (o, i) in enumerate(chans):
             r = ref[lin.output(o), lin.input(i)]
@@ -232,7 +233,7 @@ def test_montecarlo_percentiles_are_within_one_histogram_bin(capsys):
     again = montecarlo.run_montecarlo(base, dists, n, seed=7, chunk=50)
     np.testing.assert_array_equal(mc.samples, again.samples)  # the seed fixes the draw, not the chunking
     np.testing.assert_array_equal(mc.metrics["v_peak_mps2"], again.metrics["v_peak_mps2"])
-    lins, _ = batch.build(base, mc.names, mc.samples)
+    lins = batch.build(base, mc.names, mc.samples)
     h = np.abs(batch.frf_batch(lins, mc.omega, [("a_h_center", "e_h"), ("a_v_edge", "e_h")]))
     exact = {"a_h_center/e_h": h[:, :, 0], "a_v_edge/e_h": h[:, :, 1], "ratio": h[:, :, 1] / h[:, :, 0]}
     assert mc.clipped == 0

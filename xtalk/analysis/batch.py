@@ -1,12 +1,14 @@
 """Many parameter points at once: the batched modal FRF, the per-point metrics, chunks and schedulers.
 
-Every point of a study is one case (``case.with_values``) built with the project's own
-``model.assemble`` and ``model.linearize``, so whatever the model holds (and any effect added to
-it) is what a sweep evaluates. What is batched is the expensive part: the points of a
-micro-batch are stacked into ``(P, n, n)`` arrays, balanced with the state scaling of the
-study's case (:func:`study_scale`, as :func:`xtalk.analysis.frequency.frf` balances one model) and
-eigen-decomposed in one call; the FRF is a modal sum with one second-order term per conjugate
-pole pair; the golden-section peak refinement of :func:`xtalk.analysis.frequency.peaks`, the cross-axis
+The points of a study are built together by :func:`xtalk.machine.batchmodel.linearize_batch`:
+the machine's primitives for every point by array operations, then the model's own formulas
+(film tangent, K and C, mass inverse, coil circuits, state space) over the batch axis; a case
+with active effects is built point by point by ``model.assemble`` + ``model.linearize``
+instead, and the result says so (``assembly``). The stacked ``(P, n, n)`` models are balanced
+with the state scaling of the study's case (:func:`study_scale`, as
+:func:`xtalk.analysis.frequency.frf` balances one model) and eigen-decomposed in micro-batches;
+the FRF is a modal sum with one second-order term per conjugate pole pair in real arithmetic;
+the golden-section peak refinement of :func:`xtalk.analysis.frequency.peaks`, the cross-axis
 ratio of :func:`xtalk.analysis.frequency.crosstalk` and the lowest natural frequencies are array
 operations over all points at once. No python-control object is built on the hot path. Points
 whose balanced eigenvectors are ill-conditioned (``frequency.MODAL_COND_LIMIT``) fall back to the
@@ -34,11 +36,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..machine.batchmodel import LinearBatch, linearize_batch, stack
 from ..machine.case import Case
 from ..machine.model import Linear, assemble, linearize
 from .frequency import MODAL_COND_LIMIT, frf, grid, peaks
 
 __all__ = [
+    "BUILD_BLOCK",
     "CHANNELS",
     "CHUNK_BYTES",
     "FRF_BATCH",
@@ -136,22 +140,15 @@ class _Modal:
     ok: np.ndarray  # (P,) modal form well-conditioned
 
 
-def _modal(lins: Sequence[Linear], channels: Sequence[tuple[str, str]], scale: np.ndarray | None = None) -> _Modal:
-    shapes = {lin.A.shape for lin in lins}
-    if len(shapes) != 1:
-        raise ValueError(
-            f"sweep: the points' models differ in size {sorted(shapes)}; sweep one model structure at a time"
-        )
-    a = np.stack([lin.A for lin in lins])
-    lin0 = lins[0]
-    outs = [lin0.output(o) for o, _ in channels]
-    ins = [lin0.input(i) for _, i in channels]
-    b = np.stack([lin.B for lin in lins])[:, :, ins]  # (P, n, m): the input of each channel
-    c = np.stack([lin.C for lin in lins])[:, outs, :]  # (P, m, n): the output of each channel
-    d = np.stack([lin.D for lin in lins])[:, outs, ins]  # (P, m)
+def _modal(lins: LinearBatch, channels: Sequence[tuple[str, str]], scale: np.ndarray | None = None) -> _Modal:
+    outs = [lins.output(o) for o, _ in channels]
+    ins = [lins.input(i) for _, i in channels]
+    b = lins.B[:, :, ins]  # (P, n, m): the input of each channel
+    c = lins.C[:, outs, :]  # (P, m, n): the output of each channel
+    d = lins.D[:, outs, ins]  # (P, m)
     if scale is None:
-        scale = _balance_scale(lin0.A)
-    a_bal = a / scale[None, :, None] * scale[None, None, :]
+        scale = _balance_scale(lins.A[0])
+    a_bal = lins.A / scale[None, :, None] * scale[None, None, :]
     lam, v = np.linalg.eig(a_bal)
     vinv = np.linalg.inv(v)
     cond = np.linalg.norm(v, 1, axis=(1, 2)) * np.linalg.norm(vinv, 1, axis=(1, 2))
@@ -179,22 +176,28 @@ class _Work:
         return arr
 
 
-def _modal_frf(m: _Modal, omega: np.ndarray, ws: _Work | None = None) -> np.ndarray:
+def _modal_frf(m: _Modal, omega: np.ndarray, ws: _Work | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """H[p, k, channel] at angular frequencies omega [rad/s] from the modal data.
 
     A real model's complex poles come in conjugate pairs with conjugate residues, so a pair is
-    summed as one second-order term ``(a + j omega b) / (|lambda|^2 - omega^2 - 2 j omega Re lambda)``
-    with ``a = -2 Re(r conj(lambda))``, ``b = 2 Re(r)``; a real pole as ``(a + j omega b) /
-    (lambda^2 + omega^2)`` with ``a = -lambda r``, ``b = -r``. That is one reciprocal per pair, in
-    real arithmetic, and one product for all channels (``[a | b]`` stacked). A batch whose points
-    differ in their number of real poles uses the plain modal sum. With a workspace ``ws`` the
-    result lives in its buffer (valid until the workspace's next use).
+    summed as one second-order term ``(a + j omega b) g`` with ``g = 1 / (|lambda|^2 - omega^2 -
+    2 j omega Re lambda)``, ``a = -2 Re(r conj(lambda))``, ``b = 2 Re(r)``; a real pole as ``(a +
+    j omega b) / (lambda^2 + omega^2)`` with ``a = -lambda r``, ``b = -r``. In real arithmetic:
+    with ``u = omega^2 + Re^2 - Im^2`` the pair's ``|den|^2 = u^2 + 4 Re^2 Im^2`` and ``Re g = (2
+    Re^2 - u) / |den|^2``, ``Im g = 2 omega Re / |den|^2``, so per frequency and pole only ``1 /
+    |den|^2`` and ``u / |den|^2`` are formed (five passes over contiguous arrays, modes major) and
+    one real product with the small coefficient matrix gives every channel. A batch whose points
+    differ in their number of real poles uses the plain modal sum. The result is written into
+    ``out`` if given, else into the workspace's buffer (valid until its next use).
     """
     lam, res = m.lam, m.res
     up, real = lam.imag > 0, lam.imag == 0
     n_up, n_re = up.sum(axis=1), real.sum(axis=1)
     if lam.shape[0] == 0 or np.any(n_up != n_up[0]) or np.any(n_re != n_re[0]) or 2 * n_up[0] + n_re[0] != lam.shape[1]:
-        return (1.0 / (1j * omega[None, :, None] - lam[:, None, :])) @ res + m.d[:, None, :]
+        h = (1.0 / (1j * omega[None, :, None] - lam[:, None, :])) @ res + m.d[:, None, :]
+        if out is not None:
+            out[...] = h
+        return h if out is None else out
     ws = ws or _Work()
     order = np.argsort(np.where(up, 0, np.where(real, 1, 2)), axis=1, kind="stable")
     nu, nt = int(n_up[0]), int(n_up[0] + n_re[0])  # the upper-half poles, then the real ones
@@ -202,42 +205,57 @@ def _modal_frf(m: _Modal, omega: np.ndarray, ws: _Work | None = None) -> np.ndar
     res = np.take_along_axis(res, order[:, :, None], axis=1)[:, :nt]
     lu, ru, lr, rr = lam[:, :nu], res[:, :nu], lam[:, nu:].real, res[:, nu:].real
     (n_pts, nm), n_w = res.shape[::2], omega.size
-    coef = np.empty((n_pts, nt, 2 * nm), complex)  # small: (P, nt, 2m)
-    coef[:, :nu, :nm] = -2 * (ru * np.conj(lu)[:, :, None]).real
-    coef[:, :nu, nm:] = 2 * ru.real
-    coef[:, nu:, :nm] = -lr[:, :, None] * rr
-    coef[:, nu:, nm:] = -rr
-    w2 = (omega * omega)[None, :, None]
-    h = ws("h", (n_pts, n_w, nm), complex)
+    re, im = lu.real, lu.imag
+    a_u = -2 * (ru * np.conj(lu)[:, :, None]).real  # (P, nu, m)
+    b_u = 2 * ru.real
+    # rows: the columns of [1/|den|^2 (pairs) | u/|den|^2 (pairs) | 1/(omega^2 + lambda^2) (real
+    # poles)]; columns: [Re part of the a-sum | of the b-sum | Im part / (2 omega) of a | of b]
+    coef = np.zeros((n_pts, 4 * nm, 2 * nu + (nt - nu)))
+    re2, re1 = (2 * re * re)[:, None, :], re[:, None, :]
+    a_t, b_t = np.swapaxes(a_u, 1, 2), np.swapaxes(b_u, 1, 2)
+    coef[:, :nm, :nu], coef[:, nm : 2 * nm, :nu] = re2 * a_t, re2 * b_t
+    coef[:, 2 * nm : 3 * nm, :nu], coef[:, 3 * nm :, :nu] = re1 * a_t, re1 * b_t
+    coef[:, :nm, nu : 2 * nu], coef[:, nm : 2 * nm, nu : 2 * nu] = -a_t, -b_t
+    coef[:, :nm, 2 * nu :] = np.swapaxes(-lr[:, :, None] * rr, 1, 2)
+    coef[:, nm : 2 * nm, 2 * nu :] = np.swapaxes(-rr, 1, 2)
+    alpha, beta = (re * re - im * im)[:, :, None], (4 * re * re * im * im)[:, :, None]
+    l2 = (lr * lr)[:, :, None]
+    w1 = omega[None, None, :]
+    w2 = w1 * w1
+    h = out if out is not None else ws("h", (n_pts, n_w, nm), complex)
     step = min(n_pts, FRF_BATCH)
-    den = ws("den", (step, n_w, nt))  # real part of the denominator
-    nim = ws("nim", (step, n_w, nt))  # minus its imaginary part (zero for real poles)
-    inv = ws("inv", (step, n_w, nt))
-    tmp = ws("tmp", (step, n_w, nt))
-    g = ws("g", (step, n_w, nt), complex)
-    x = ws("x", (step, n_w, 2 * nm), complex)
+    g = ws("g", (step, 2 * nu + (nt - nu), n_w))
+    x = ws("x", (step, 4 * nm, n_w))
+    hr, hi = ws("hr", (step, nm, n_w)), ws("hi", (step, nm, n_w))
     for s in _chunks(n_pts, step):
         q = s.stop - s.start  # the last sub-batch may be shorter: views of the buffers
-        d_, n_, i_, t_, g_, x_ = den[:q], nim[:q], inv[:q], tmp[:q], g[:q], x[:q]
-        np.subtract((np.abs(lu[s]) ** 2)[:, None, :], w2, out=d_[:, :, :nu])
-        np.add((lr[s] * lr[s])[:, None, :], w2, out=d_[:, :, nu:])
-        np.multiply((2 * omega)[None, :, None], lu[s].real[:, None, :], out=n_[:, :, :nu])
-        n_[:, :, nu:] = 0.0
-        np.multiply(d_, d_, out=i_)
-        np.multiply(n_, n_, out=t_)
-        i_ += t_
-        np.reciprocal(i_, out=i_)
-        np.multiply(d_, i_, out=g_.real)
-        np.multiply(n_, i_, out=g_.imag)
-        np.matmul(g_, coef[s], out=x_)
-        np.multiply(x_[:, :, nm:], (1j * omega)[None, :, None], out=h[s])
-        h[s] += x_[:, :, :nm]
+        g_, x_, r_, i_ = g[:q], x[:q], hr[:q], hi[:q]
+        inv, u, rp = g_[:, :nu], g_[:, nu : 2 * nu], g_[:, 2 * nu :]
+        np.add(w2, alpha[s], out=u)
+        np.multiply(u, u, out=inv)
+        inv += beta[s]
+        np.reciprocal(inv, out=inv)
+        u *= inv
+        np.add(w2, l2[s], out=rp)
+        np.reciprocal(rp, out=rp)
+        np.matmul(coef[s], g_, out=x_)
+        # H = (X_a - omega Y_b) + j (Y_a + omega X_b), with the imaginary sums Y = 2 omega x_[2m:]
+        np.multiply(2 * w2, x_[:, 3 * nm :], out=r_)
+        np.subtract(x_[:, :nm], r_, out=r_)
+        np.multiply(w1, x_[:, nm : 2 * nm], out=i_)
+        x_[:, 2 * nm : 3 * nm] *= 2 * w1
+        i_ += x_[:, 2 * nm : 3 * nm]
+        hs = np.swapaxes(h[s], 1, 2)
+        hs.real, hs.imag = r_, i_
     h += m.d[:, None, :]
     return h
 
 
 def frf_batch(
-    lins: Sequence[Linear], omega: np.ndarray, channels: Sequence[tuple[str, str]], scale: np.ndarray | None = None
+    lins: Sequence[Linear] | LinearBatch,
+    omega: np.ndarray,
+    channels: Sequence[tuple[str, str]],
+    scale: np.ndarray | None = None,
 ) -> np.ndarray:
     """FRF of many linear models on one grid, batched: H[point, k, channel].
 
@@ -249,7 +267,7 @@ def frf_batch(
 
     Parameters
     ----------
-    lins : sequence of Linear
+    lins : LinearBatch or sequence of Linear
         Models of the same structure (same states, inputs, outputs).
     omega : numpy.ndarray
         Angular frequencies [rad/s].
@@ -264,18 +282,37 @@ def frf_batch(
         Complex, shape (n_points, n_omega, n_channels) [output unit / input unit].
 
     """
+    batch = lins if isinstance(lins, LinearBatch) else stack(list(lins))
     omega = np.asarray(omega, dtype=float)
-    scale = _balance_scale(lins[0].A) if scale is None else scale
-    h = np.empty((len(lins), omega.size, len(channels)), complex)
-    ws = _Work()
-    with _single_blas_thread():
-        for s in _chunks(len(lins), MICRO_BATCH):
-            m = _modal(lins[s], channels, scale)
-            h[s] = _modal_frf(m, omega, ws)
-            for p in np.flatnonzero(~m.ok) + s.start:  # near-defective: the exact solve, as frequency.frf does
-                full = frf(lins[p], omega, method="solve")
-                h[p] = np.stack([full[:, lins[p].output(o), lins[p].input(i)] for o, i in channels], axis=-1)
+    scale = _balance_scale(batch.A[0]) if scale is None else scale
+    h = np.empty((len(batch), omega.size, len(channels)), complex)
+    _frf_into(h, 0, batch, omega, channels, scale, _Work())
     return h
+
+
+def _frf_into(
+    h: np.ndarray,
+    start: int,
+    batch: LinearBatch,
+    omega: np.ndarray,
+    channels: Sequence[tuple[str, str]],
+    scale: np.ndarray,
+    ws: _Work,
+) -> None:
+    """FRF of a batch's models into ``h[start:start + len(batch)]``, micro-batch by micro-batch."""
+    with _single_blas_thread():
+        for s in _chunks(len(batch), MICRO_BATCH):
+            m = _modal(batch.take(s), channels, scale)
+            _modal_frf(m, omega, ws, out=h[start + s.start : start + s.stop])
+            for p in np.flatnonzero(~m.ok) + s.start:  # near-defective: the exact solve, as frequency.frf does
+                lin = batch.model(int(p))
+                full = frf(lin, omega, method="solve")
+                h[start + p] = np.stack([full[:, lin.output(o), lin.input(i)] for o, i in channels], axis=-1)
+
+
+#: Points whose models are built together (:func:`xtalk.machine.batchmodel.linearize_batch`) by
+#: :func:`frf_study`: the stacked matrices of a block stay a few megabytes [1].
+BUILD_BLOCK = 4096
 
 
 def frf_study(
@@ -285,10 +322,11 @@ def frf_study(
     channels: Sequence[tuple[str, str]],
     omega: np.ndarray | None = None,
 ) -> np.ndarray:
-    """FRF of every point of a study: each built by ``with_values`` + ``assemble`` + ``linearize``.
+    """FRF of every point of a study, its models built together by :func:`build`.
 
-    Points are built and evaluated micro-batch by micro-batch (:data:`MICRO_BATCH`) into one
-    output array, balanced with :func:`study_scale`; memory beyond the output is one micro-batch.
+    Points are built in blocks of :data:`BUILD_BLOCK` and evaluated micro-batch by micro-batch
+    (:data:`MICRO_BATCH`) into one output array, balanced with :func:`study_scale`; memory
+    beyond the output is one block's matrices.
 
     Parameters
     ----------
@@ -314,14 +352,8 @@ def frf_study(
     scale = study_scale(base)
     h = np.empty((values.shape[0], omega.size, len(channels)), complex)
     ws = _Work()
-    for s in _chunks(values.shape[0], MICRO_BATCH):
-        lins, _ = build(base, names, values[s])
-        with _single_blas_thread():
-            m = _modal(lins, channels, scale)
-            h[s] = _modal_frf(m, omega, ws)
-        for p in np.flatnonzero(~m.ok):  # near-defective: the exact solve, as frequency.frf does
-            full = frf(lins[p], omega, method="solve")
-            h[s.start + p] = np.stack([full[:, lins[p].output(o), lins[p].input(i)] for o, i in channels], axis=-1)
+    for s in _chunks(values.shape[0], BUILD_BLOCK):
+        _frf_into(h, s.start, build(base, names, values[s]), omega, channels, scale, ws)
     return h
 
 
@@ -359,13 +391,14 @@ def _golden(m: _Modal, omega: np.ndarray, mag: np.ndarray) -> tuple[np.ndarray, 
 
 
 def _metrics(
-    lins: Sequence[Linear], drives: np.ndarray, omega: np.ndarray, scale: np.ndarray, ws: _Work | None = None
+    lins: LinearBatch, omega: np.ndarray, scale: np.ndarray, ws: _Work | None = None
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Every metric of :data:`METRICS` for a batch of models, plus |H| of the channels (P, K, 4).
 
     With a workspace ``ws`` the returned |H| lives in its buffer (valid until its next use).
     """
     ws = ws or _Work()
+    drives = lins.drive
     chans = [(o, i) for _, o, i in CHANNELS]
     m = _modal(lins, chans, scale)
     h = _modal_frf(m, omega, ws)
@@ -390,7 +423,7 @@ def _metrics(
     for k in range(N_MODES):
         out[f"mode{k + 1}_hz"] = np.where(np.isfinite(wn[:, k]), wn[:, k] / (2 * np.pi), np.nan)
     for p in np.flatnonzero(~m.ok):  # the single-case analysis for near-defective points
-        _single_point(lins[p], float(drives[p]), omega, out, mag, p)
+        _single_point(lins.model(int(p)), float(drives[p]), omega, out, mag, int(p))
     return out, mag
 
 
@@ -420,8 +453,11 @@ def study_scale(base: Case) -> np.ndarray:
     return _balance_scale(linearize(assemble(base)).A)
 
 
-def build(base: Case, names: Sequence[str], values: np.ndarray) -> tuple[list[Linear], np.ndarray]:
-    """Linear models and drive levels [V] of the points ``values`` (P x len(names), SI).
+def build(base: Case, names: Sequence[str], values: np.ndarray) -> LinearBatch:
+    """Linear models and drive levels of the points ``values`` (P x len(names), SI), built together.
+
+    :func:`xtalk.machine.batchmodel.linearize_batch`: array operations over the batch, or point
+    by point for a case with active effects (then :attr:`LinearBatch.fallback` says so).
 
     Parameters
     ----------
@@ -433,12 +469,7 @@ def build(base: Case, names: Sequence[str], values: np.ndarray) -> tuple[list[Li
         Shape (P, len(names)): the SI value of each key per point.
 
     """
-    lins, drives = [], np.empty(values.shape[0])
-    for p, row in enumerate(values.tolist()):
-        c = base.with_values(dict(zip(names, row, strict=True)), source="sweep")
-        lins.append(linearize(assemble(c)))
-        drives[p] = c["drive.level"]
-    return lins, drives
+    return linearize_batch(base, names, values)
 
 
 def evaluate(base: Case, names: Sequence[str], values: np.ndarray) -> dict[str, np.ndarray]:
@@ -455,9 +486,8 @@ def evaluate(base: Case, names: Sequence[str], values: np.ndarray) -> dict[str, 
 
     """
     values = np.atleast_2d(np.asarray(values, dtype=float))
-    lins, drives = build(base, names, values)
     with _single_blas_thread():
-        return _metrics(lins, drives, grid(base), study_scale(base))[0]
+        return _metrics(build(base, names, values), grid(base), study_scale(base))[0]
 
 
 def chunk_size(base: Case, budget: int = CHUNK_BYTES) -> int:
@@ -540,10 +570,10 @@ def _task(payload: tuple) -> dict[str, Any]:
     parts, index = [], []
     clipped = 0
     ws = _Work()
+    batch = build(base, names, values)
     for s in _chunks(values.shape[0], MICRO_BATCH):
-        lins, drives = build(base, names, values[s])
         with _single_blas_thread():
-            metrics, mag = _metrics(lins, drives, omega, scale, ws)
+            metrics, mag = _metrics(batch.take(s), omega, scale, ws)
         parts.append(metrics)
         if hist is not None:
             i, k = hist.index(_curves(mag))

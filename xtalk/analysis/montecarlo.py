@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..machine.batchmodel import fallback_reason
 from ..machine.case import Case
 from .batch import (
     METRICS,
@@ -166,6 +167,9 @@ class MonteCarloResult:
     sensitivity : Mapping[str, Mapping[str, tuple[float, float]]]
         Metric -> key -> (first-order Sobol index S1, its 95 % half-width) by RBD-FAST/EASI on
         the Monte Carlo sample (SALib ``rbd_fast``) [1].
+    assembly : str
+        How the points' models were built: ``batched`` (array operations over the points,
+        :mod:`xtalk.machine.batchmodel`) or why they were built point by point.
 
     """
 
@@ -182,6 +186,7 @@ class MonteCarloResult:
     bin_decades: float
     clipped: float
     sensitivity: Mapping[str, Mapping[str, tuple[float, float]]]
+    assembly: str = "batched"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -313,10 +318,10 @@ def run_montecarlo(
     x = draw(base, dists, samples, seed)
     names = tuple(d.name for d in dists)
     omega = grid(base)
-    lins, drives = build(base, (), np.zeros((1, 0)))
-    scale = _balance_scale(lins[0].A)
+    lins = build(base, (), np.zeros((1, 0)))
+    scale = _balance_scale(lins.A[0])
     with _single_blas_thread():
-        nominal, mag0 = _metrics(lins, drives, omega, scale)
+        nominal, mag0 = _metrics(lins, omega, scale)
     curves0 = _curves(mag0)[0]
     hist = _Histogram(np.log10(np.maximum(curves0, 1e-300)))
     size = chunk or chunk_size(base)
@@ -363,4 +368,5 @@ def run_montecarlo(
         bin_decades=2 * hist.half_width / hist.bins,
         clipped=clipped / max(1, counts.sum()),
         sensitivity=MappingProxyType(sensitivity(dists, x, metrics, seed)),
+        assembly=fallback_reason(base, names) or "batched",
     )

@@ -25,6 +25,7 @@ from ..errors import InputError
 from ..machine import case as case_mod
 from ..machine import effects as fx
 from ..machine import validate
+from ..machine.batchmodel import fallback_reason
 from ..machine.case import Case
 from . import budget
 from .batch import (
@@ -236,6 +237,9 @@ class SweepResult:
         Metric name (see :data:`METRICS`, which gives each unit) -> values, shape (n_points,).
     omega : numpy.ndarray
         Analysis grid every point was evaluated on [rad/s].
+    assembly : str
+        How the points' models were built: ``batched`` (array operations over the points,
+        :mod:`xtalk.machine.batchmodel`) or why they were built point by point.
 
     """
 
@@ -244,6 +248,7 @@ class SweepResult:
     points: np.ndarray
     metrics: Mapping[str, np.ndarray] = field(repr=False)
     omega: np.ndarray = field(repr=False)
+    assembly: str = "batched"
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -373,7 +378,8 @@ def run_sweep(
     for i, out in (done or {}).items():
         keep(i, out)
     _run(payloads, [s.stop - s.start for s in slices], scheduler, progress, fresh, skip=done or {})
-    return SweepResult(base.name, axes, points, MappingProxyType(metrics), grid(base))
+    assembly = fallback_reason(base, names) or "batched"
+    return SweepResult(base.name, axes, points, MappingProxyType(metrics), grid(base), assembly)
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from ..errors import InputError
 from . import bearing, model, topology
 from .case import Case
 
-__all__ = ["LinearBatch", "linearize_batch", "stack"]
+__all__ = ["LinearBatch", "fallback_reason", "linearize_batch", "stack"]
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,17 @@ def _per_point(base: Case, names: Sequence[str], values: np.ndarray, why: str) -
     return stack(lins, drive, why)
 
 
-def _fallback_reason(base: Case, names: Sequence[str]) -> str:
+def fallback_reason(base: Case, names: Sequence[str]) -> str:
+    """Why a batch of this case and these keys is built point by point; empty when it is batched.
+
+    Parameters
+    ----------
+    base : Case
+        Case every point starts from.
+    names : sequence of str
+        Dotted keys varied.
+
+    """
     if base.effects:
         return f"built point by point: effects {sorted(base.effects)} are active (their hooks are not affine)"
     varied = [n for n in names if n.startswith("effects.")]
@@ -185,17 +195,18 @@ def _flat(case: Case) -> dict[str, np.ndarray]:
     return model.parts(model.builder(case, topology.describe(case)))
 
 
-def _probe(base: Case, key: str, col: np.ndarray) -> tuple[float, dict[str, np.ndarray]]:
-    """A step of one key from the base value and the primitives there (the first admissible candidate)."""
+def _probe(base: Case, key: str) -> tuple[float, dict[str, np.ndarray]]:
+    """A step of one key from its base value and the primitives there (the first admissible step).
+
+    The step depends on the base value only, so a point's model does not depend on which other
+    points share its batch (chunked studies give the same numbers however they are chunked).
+    """
     v0 = float(base[key])
-    far = float(col[np.argmax(np.abs(col - v0))])
-    candidates = [far, v0 + (far - v0) / 2, v0 * 1.25, v0 * 0.75, v0 + 1.0]
+    steps = [0.25 * abs(v0), -0.25 * abs(v0), 0.01 * abs(v0)] if v0 else [1e-3, -1e-3, 1e-6, 1.0]
     last: InputError | None = None
-    for v in candidates:
-        if v == v0:
-            continue
+    for step in steps:
         try:
-            return v - v0, _flat(base.with_values({key: v}, source="batch probe", record=False))
+            return step, _flat(base.with_values({key: v0 + step}, source="batch probe", record=False))
         except InputError as exc:
             last = exc
     raise InputError(f"{key}: no admissible value near {v0:g} to evaluate the machine at ({last})")
@@ -209,7 +220,7 @@ def _primitives(base: Case, names: Sequence[str], values: np.ndarray) -> dict[st
         dv = values[:, j] - float(base[key])
         if not np.any(dv):
             continue
-        step, p1 = _probe(base, key, values[:, j])
+        step, p1 = _probe(base, key)
         for k, v in p1.items():
             slope = (v - p0[k]) / step
             if np.any(slope):
@@ -278,13 +289,17 @@ def linearize_batch(base: Case, names: Sequence[str], values: np.ndarray) -> Lin
 
     """
     names = tuple(names)
-    values = np.asarray(values, dtype=float).reshape(-1, len(names))
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or values.shape[1] != len(names):
+        raise InputError(
+            f"linearize_batch: values of shape {values.shape}; expected (P, {len(names)}), one column per key."
+        )
     if values.shape[0] == 0:
         raise InputError("linearize_batch: no points; expected values of shape (P, n_keys) with P >= 1.")
     for key in names:
         if key in base.values and isinstance(base.values[key].si, str):
             raise InputError(f"{key}: a choice cannot be varied in a batch; expected a numeric key.")
-    why = _fallback_reason(base, names)
+    why = fallback_reason(base, names)
     if why:
         return _per_point(base, names, values, why)
     _check_keys(base, names, values)
