@@ -25,7 +25,6 @@ the user-facing edge of the analysis, so its frequencies are in Hz (column names
 
 from __future__ import annotations
 
-import functools
 import os
 import re
 from collections.abc import Callable, Iterable, Sequence
@@ -39,7 +38,7 @@ from ..errors import InputError
 from ..machine.batchmodel import LinearBatch, linearize_batch, stack
 from ..machine.case import Case
 from ..machine.model import Linear, assemble, linearize
-from .frequency import MODAL_COND_LIMIT, frf, grid, peaks
+from .frequency import MODAL_COND_LIMIT, frf, grid, one_blas_thread, peaks
 
 __all__ = [
     "BUILD_BLOCK",
@@ -107,20 +106,7 @@ MICRO_BATCH = 48
 FRF_BATCH = 12
 
 
-def _single_blas_thread():
-    """Limit BLAS to one thread (threadpoolctl, the standard switch).
-
-    The stacked 12x12 products lose 50-100x to OpenBLAS threads spinning on a busy 2-core machine
-    (measured). The controller, which scans the loaded libraries (about 1.5 ms), is made once.
-    """
-    return _threadpools().limit(limits=1, user_api="blas")
-
-
-@functools.cache
-def _threadpools():
-    from threadpoolctl import ThreadpoolController
-
-    return ThreadpoolController()
+_single_blas_thread = one_blas_thread  # the batched kernels hold BLAS to one thread too
 
 
 def _balance_scale(a: np.ndarray) -> np.ndarray:

@@ -7,6 +7,7 @@ measures both against python-control.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +34,7 @@ __all__ = [
     "frd",
     "frf",
     "grid",
+    "one_blas_thread",
     "peaks",
     "sensors",
 ]
@@ -57,6 +59,24 @@ ZERO_REASON = "no coupling: zero by symmetry"
 #: Above this eigenvector condition number (after balancing) the modal FRF falls back to the
 #: exact solve; modal sums lose about cond(V) * eps of accuracy relative to the channel peak.
 MODAL_COND_LIMIT = 1e6
+
+
+def one_blas_thread():
+    """A context that holds BLAS to one thread (threadpoolctl, the standard switch).
+
+    The small products of a 12-state model lose 10-100x to OpenBLAS threads spinning on a busy
+    2-core machine (measured: one FRF of 10,000 frequencies 17 ms with threads, 1.6 ms without).
+    The controller, which scans the loaded libraries (about 1.5 ms), is made once; entering the
+    context costs about 15 us.
+    """
+    return _threadpools().limit(limits=1, user_api="blas")
+
+
+@functools.cache
+def _threadpools():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 def frf(model: Model, omega: np.ndarray, method: str = "auto") -> np.ndarray:
@@ -86,6 +106,11 @@ def frf(model: Model, omega: np.ndarray, method: str = "auto") -> np.ndarray:
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     if method not in ("auto", "modal", "solve"):
         raise ValueError(f"frf: method must be 'auto', 'modal' or 'solve', got {method!r}")
+    with one_blas_thread():
+        return _frf(lin, omega, method)
+
+
+def _frf(lin: Linear, omega: np.ndarray, method: str) -> np.ndarray:
     if method != "solve":
         residues = _residues(lin)
         if residues is not None or method == "modal":
