@@ -101,6 +101,14 @@ CHUNK_BYTES = 2**27
 MICRO_BATCH = 48
 
 
+def _micro_batch(n_omega: int) -> int:
+    """Points per micro-batch of the metrics: :data:`MICRO_BATCH` at 1000 frequencies, more on shorter
+    grids (the same array sizes), where numpy's per-call cost of the peak refinement's 40
+    steps would otherwise dominate (200 frequencies: 240 points, measured 20-30 % faster) [1].
+    """
+    return int(min(512, max(MICRO_BATCH, MICRO_BATCH * 1000 // max(n_omega, 1))))
+
+
 #: Points whose (n_omega, n_poles) arrays the modal sum handles at once: smaller than the micro
 #: batch so its scratch arrays stay in cache (8-16 measured ~20 % faster than 48) [1].
 FRF_BATCH = 12
@@ -162,6 +170,27 @@ class _Work:
         return arr
 
 
+def _pair_form(m: _Modal) -> tuple[np.ndarray, ...] | None:
+    """The modal data as conjugate pairs and real poles, or None if the points differ in their pole structure.
+
+    Returns ``(lu, a_u, b_u, lr, a_r, b_r)``: the upper-half poles (P, nu) [rad/s] with their
+    pair coefficients ``a = -2 Re(r conj(lambda))``, ``b = 2 Re(r)`` (P, nu, m), and the real
+    poles (P, nr) with ``a = -lambda r``, ``b = -r`` (P, nr, m): each term is ``(a + j omega b)
+    g(omega)`` (see :func:`_modal_frf`).
+    """
+    lam, res = m.lam, m.res
+    up, real = lam.imag > 0, lam.imag == 0
+    n_up, n_re = up.sum(axis=1), real.sum(axis=1)
+    if lam.shape[0] == 0 or np.any(n_up != n_up[0]) or np.any(n_re != n_re[0]) or 2 * n_up[0] + n_re[0] != lam.shape[1]:
+        return None
+    order = np.argsort(np.where(up, 0, np.where(real, 1, 2)), axis=1, kind="stable")
+    nu, nt = int(n_up[0]), int(n_up[0] + n_re[0])  # the upper-half poles, then the real ones
+    lam = np.take_along_axis(lam, order, axis=1)[:, :nt]
+    res = np.take_along_axis(res, order[:, :, None], axis=1)[:, :nt]
+    lu, ru, lr, rr = lam[:, :nu], res[:, :nu], lam[:, nu:].real, res[:, nu:].real
+    return lu, -2 * (ru * np.conj(lu)[:, :, None]).real, 2 * ru.real, lr, -lr[:, :, None] * rr, -rr
+
+
 def _modal_frf(m: _Modal, omega: np.ndarray, ws: _Work | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """H[p, k, channel] at angular frequencies omega [rad/s] from the modal data.
 
@@ -176,24 +205,17 @@ def _modal_frf(m: _Modal, omega: np.ndarray, ws: _Work | None = None, out: np.nd
     differ in their number of real poles uses the plain modal sum. The result is written into
     ``out`` if given, else into the workspace's buffer (valid until its next use).
     """
-    lam, res = m.lam, m.res
-    up, real = lam.imag > 0, lam.imag == 0
-    n_up, n_re = up.sum(axis=1), real.sum(axis=1)
-    if lam.shape[0] == 0 or np.any(n_up != n_up[0]) or np.any(n_re != n_re[0]) or 2 * n_up[0] + n_re[0] != lam.shape[1]:
-        h = (1.0 / (1j * omega[None, :, None] - lam[:, None, :])) @ res + m.d[:, None, :]
+    pairs = _pair_form(m)
+    if pairs is None:
+        h = (1.0 / (1j * omega[None, :, None] - m.lam[:, None, :])) @ m.res + m.d[:, None, :]
         if out is not None:
             out[...] = h
         return h if out is None else out
     ws = ws or _Work()
-    order = np.argsort(np.where(up, 0, np.where(real, 1, 2)), axis=1, kind="stable")
-    nu, nt = int(n_up[0]), int(n_up[0] + n_re[0])  # the upper-half poles, then the real ones
-    lam = np.take_along_axis(lam, order, axis=1)[:, :nt]
-    res = np.take_along_axis(res, order[:, :, None], axis=1)[:, :nt]
-    lu, ru, lr, rr = lam[:, :nu], res[:, :nu], lam[:, nu:].real, res[:, nu:].real
-    (n_pts, nm), n_w = res.shape[::2], omega.size
+    lu, a_u, b_u, lr, a_r, b_r = pairs
+    (n_pts, nu, nm), nr, n_w = a_u.shape, lr.shape[1], omega.size
+    nt = nu + nr
     re, im = lu.real, lu.imag
-    a_u = -2 * (ru * np.conj(lu)[:, :, None]).real  # (P, nu, m)
-    b_u = 2 * ru.real
     # rows: the columns of [1/|den|^2 (pairs) | u/|den|^2 (pairs) | 1/(omega^2 + lambda^2) (real
     # poles)]; columns: [Re part of the a-sum | of the b-sum | Im part / (2 omega) of a | of b]
     coef = np.zeros((n_pts, 4 * nm, 2 * nu + (nt - nu)))
@@ -202,8 +224,8 @@ def _modal_frf(m: _Modal, omega: np.ndarray, ws: _Work | None = None, out: np.nd
     coef[:, :nm, :nu], coef[:, nm : 2 * nm, :nu] = re2 * a_t, re2 * b_t
     coef[:, 2 * nm : 3 * nm, :nu], coef[:, 3 * nm :, :nu] = re1 * a_t, re1 * b_t
     coef[:, :nm, nu : 2 * nu], coef[:, nm : 2 * nm, nu : 2 * nu] = -a_t, -b_t
-    coef[:, :nm, 2 * nu :] = np.swapaxes(-lr[:, :, None] * rr, 1, 2)
-    coef[:, nm : 2 * nm, 2 * nu :] = np.swapaxes(-rr, 1, 2)
+    coef[:, :nm, 2 * nu :] = np.swapaxes(a_r, 1, 2)
+    coef[:, nm : 2 * nm, 2 * nu :] = np.swapaxes(b_r, 1, 2)
     alpha, beta = (re * re - im * im)[:, :, None], (4 * re * re * im * im)[:, :, None]
     l2 = (lr * lr)[:, :, None]
     w1 = omega[None, None, :]
@@ -345,10 +367,23 @@ def frf_study(
 
 def _golden(m: _Modal, omega: np.ndarray, mag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Vectorised copy of ``frequency._refine`` for every point and channel: (omega_peak, |H|_peak)."""
+    pairs = _pair_form(m)
 
     def f(w: np.ndarray) -> np.ndarray:  # w (P, m) -> |H| (P, m), modal sum at one frequency per channel
-        g = 1.0 / (1j * w[:, None, :] - m.lam[:, :, None])  # (P, n, m)
-        return np.abs(np.sum(g * m.res, axis=1) + m.d)
+        if pairs is None:
+            g = 1.0 / (1j * w[:, None, :] - m.lam[:, :, None])  # (P, n, m)
+            return np.abs(np.sum(g * m.res, axis=1) + m.d)
+        # the terms of _modal_frf at one frequency per point and channel, in real arithmetic
+        lu, a_u, b_u, lr, a_r, b_r = pairs
+        w1, w2 = w[:, None, :], (w * w)[:, None, :]
+        den = (lu.real**2 + lu.imag**2)[:, :, None] - w2
+        nim = (2 * lu.real)[:, :, None] * w1
+        inv = 1.0 / (den * den + nim * nim)
+        gr, gi = den * inv, nim * inv
+        g_r = 1.0 / ((lr * lr)[:, :, None] + w2)
+        re = np.sum(a_u * gr - w1 * (b_u * gi), axis=1) + np.sum(a_r * g_r, axis=1) + m.d
+        im = np.sum(a_u * gi + w1 * (b_u * gr), axis=1) + w * np.sum(b_r * g_r, axis=1)
+        return np.hypot(re, im)
 
     k = np.argmax(mag, axis=1)  # (P, m)
     kmax = omega.size - 1
@@ -557,7 +592,7 @@ def _task(payload: tuple) -> dict[str, Any]:
     clipped = 0
     ws = _Work()
     batch = build(base, names, values)
-    for s in _chunks(values.shape[0], MICRO_BATCH):
+    for s in _chunks(values.shape[0], _micro_batch(omega.size)):
         with _single_blas_thread():
             metrics, mag = _metrics(batch.take(s), omega, scale, ws)
         parts.append(metrics)
