@@ -102,9 +102,11 @@ MICRO_BATCH = 48
 
 
 def _micro_batch(n_omega: int) -> int:
-    """Points per micro-batch of the metrics: :data:`MICRO_BATCH` at 1000 frequencies, more on shorter
-    grids (the same array sizes), where numpy's per-call cost of the peak refinement's 40
-    steps would otherwise dominate (200 frequencies: 240 points, measured 20-30 % faster) [1].
+    """Points per micro-batch of the metrics [1].
+
+    :data:`MICRO_BATCH` at 1000 frequencies, more on shorter grids (the same array sizes), where
+    numpy's per-call cost in the 40 steps of the peak refinement would otherwise dominate (200
+    frequencies: 240 points, measured 20-30 % faster).
     """
     return int(min(512, max(MICRO_BATCH, MICRO_BATCH * 1000 // max(n_omega, 1))))
 
