@@ -331,6 +331,7 @@ def frf_study(
     values: np.ndarray,
     channels: Sequence[tuple[str, str]],
     omega: np.ndarray | None = None,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """FRF of every point of a study, its models built together by :func:`build`.
 
@@ -350,6 +351,9 @@ def frf_study(
         Channels to evaluate.
     omega : numpy.ndarray, optional
         Angular frequencies [rad/s]; default the case's analysis grid.
+    out : numpy.ndarray, optional
+        Complex array of the result's shape to write into (a study repeated on one grid reuses
+        its memory: on this VM the first touch of a fresh 320 MB array costs 0.2-2 s).
 
     Returns
     -------
@@ -360,7 +364,10 @@ def frf_study(
     omega = grid(base) if omega is None else np.asarray(omega, dtype=float)
     values = np.atleast_2d(np.asarray(values, dtype=float))
     scale = study_scale(base)
-    h = np.empty((values.shape[0], omega.size, len(channels)), complex)
+    shape = (values.shape[0], omega.size, len(channels))
+    if out is not None and (out.shape != shape or out.dtype != complex):
+        raise ValueError(f"frf_study: out has shape {out.shape} and dtype {out.dtype}; expected {shape}, complex")
+    h = np.empty(shape, complex) if out is None else out
     ws = _Work()
     for s in _chunks(values.shape[0], BUILD_BLOCK):
         _frf_into(h, s.start, build(base, names, values[s]), omega, channels, scale, ws)
