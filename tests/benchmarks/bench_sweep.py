@@ -4,10 +4,11 @@ Run: ``.venv/bin/python tests/benchmarks/bench_sweep.py`` (about 5-10 minutes wi
 Monte Carlo; ``--mc 100000`` for a quicker run). Prints, measured side by side in this one run:
 
 1. 10,000 grid points (h0 x force height) x 1,000 frequencies, both paper channels (a_h_center
-   and a_v_edge under e_h): the batched path (``case.with_values`` + ``model.assemble`` +
-   ``model.linearize`` per point, then ``batch.frf_batch`` in micro-batches) against a loop that
-   builds the same models, a ``control.ss`` and calls ``control.frequency_response`` per point
-   (``batch.frf_study``: build and FRF micro-batch by micro-batch).
+   and a_v_edge under e_h): the batched path (``batch.frf_study``: the models built together by
+   ``batchmodel.linearize_batch``, then the FRF in micro-batches) against a loop that builds the
+   same models per point (``case.with_values`` + ``model.assemble`` + ``model.linearize``), a
+   ``control.ss`` and calls ``control.frequency_response`` per point. The issue-10 targets and
+   the three-axis comparison are in ``bench_batch.py``.
    The loop is timed on an evenly spread subset and extrapolated linearly (said in the output).
    Agreement: normwise per channel (max |error| / max |H|) on that subset. Targets (issue 6):
    batched < 5 s, ratio >= 30, agreement <= 1e-9. Also the full ``sweep.run_sweep`` (all metrics).
@@ -39,7 +40,7 @@ def h0_force_height(n_points: int):
 
 
 def batched_frf(base, names, points, omega, chans) -> tuple[np.ndarray, float, float]:
-    """The batched path (batch.frf_study: build and FRF micro-batch by micro-batch); (H, total s, build-only s)."""
+    """The batched path (batch.frf_study: models built together, FRF in micro-batches); (H, total s, build-only s)."""
     from xtalk.analysis import batch
 
     t0 = time.perf_counter()
