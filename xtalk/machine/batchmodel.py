@@ -307,7 +307,7 @@ def linearize_batch(base: Case, names: Sequence[str], values: np.ndarray) -> Lin
     _check_parts(base, names, values, p)
     plant = model.assemble(base)  # the structure: names, quantities, which connections are films
     film = plant.is_film
-    pad = bearing.Pad(*np.moveaxis(p["pad"], -1, 0))
+    pad = bearing.Pad(**dict(zip(model.PAD_FIELDS, np.moveaxis(p["pad"], -1, 0), strict=True)))
     h0 = p["h0"]
     k_film, _ = model.film_tangent(pad, h0, np.zeros_like(h0))
     stiffness = p["stiffness"].copy()
