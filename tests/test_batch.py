@@ -113,3 +113,18 @@ def test_studies_say_how_their_models_were_built():
     assert sweep.run_sweep(base, [axis]).assembly == "batched"
     flexible = base.with_values({"effects.table_flexibility.frequency": 150.0})
     assert "table_flexibility" in sweep.run_sweep(flexible, [axis]).assembly
+
+
+def test_frf_study_into_a_given_array_equals_a_fresh_one():
+    from xtalk import batch
+
+    base = case.load("basic").with_values({"analysis.points": 40})
+    names = ("bearing.h0", "geometry.force_height")
+    values = np.array([[40e-6, 0.0], [50e-6, 0.01], [60e-6, 0.02]])
+    chans = [("a_h_center", "e_h"), ("a_v_edge", "e_h")]
+    fresh = batch.frf_study(base, names, values, chans)
+    out = np.full_like(fresh, np.nan)
+    assert batch.frf_study(base, names, values, chans, out=out) is out
+    np.testing.assert_array_equal(out, fresh)
+    with pytest.raises(ValueError, match="out has shape"):
+        batch.frf_study(base, names, values, chans, out=out[:2])
