@@ -46,6 +46,7 @@ imports only from its own layer or a lower one:
 
   - ``measurement``: measured FRFs: the ``Measurement`` type, CSV, ``load``, ``Measurement.to_frd``.
   - ``uff``: measured FRFs as UFF data-sets 58 / 58b.
+  - ``signals``: the signal names (and units) a measurement of a case may use.
   - ``paper``: the paper's published tables.
   - ``chunks``: the chunk store that lets a long study resume.
 
@@ -123,6 +124,7 @@ _MODULES: dict[str, str] = {
     "chunks": "io.chunks",
     "measurement": "io.measurement",
     "paper": "io.paper",
+    "signals": "io.signals",
     "uff": "io.uff",
     "batch": "analysis.batch",
     "budget": "analysis.budget",

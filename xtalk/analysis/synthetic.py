@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError
-from ..io.measurement import DEFAULT_CHANNELS, Measurement, _check_grid, parse_channels, unit_for
+from ..io.measurement import Measurement, Signals, _check_grid, parse_channels, unit_for
 from ..machine.case import Case
 from ..machine.convert import as_linear
 from ..machine.model import Linear, Plant
@@ -28,7 +28,7 @@ __all__ = ["synthesize"]
 def synthesize(
     lin: Case | Plant | Linear | control.StateSpace,
     omega: np.ndarray,
-    channels: Sequence[tuple[str, str]] | Sequence[str] | str = DEFAULT_CHANNELS,
+    channels: Sequence[tuple[str, str]] | Sequence[str] | str | None = None,
     noise: float = 0.0,
     seed: int | None = None,
     case_name: str = "model",
@@ -49,7 +49,9 @@ def synthesize(
     omega : numpy.ndarray
         Angular frequencies, positive and strictly increasing [rad/s].
     channels : sequence of (output, input) or "output/input" strings
-        Channels to synthesise (default: both sensors under e_h).
+        Channels to synthesise, named after the model's signals; default
+        :meth:`xtalk.io.signals.Signals.default_channels` (the paper's table: both sensors under e_h;
+        another model: every sensor under every input).
     noise : float
         Relative noise level (RMS of the relative error) [1].
     seed : int or None
@@ -69,14 +71,12 @@ def synthesize(
         raise InputError(f"noise: {noise!r}; expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     _check_grid("omega", omega, [f"point {k + 1}" for k in range(omega.size)])
-    chans = parse_channels(channels)
-    for out, inp in chans:
-        if out not in lin.outputs or inp not in lin.inputs:
-            raise InputError(f"channels: the model has no channel {out}/{inp}.")
+    signals = Signals.of(lin, f"the model of {case_name}")
+    chans = parse_channels(signals.default_channels() if channels is None else channels, signals=signals)
     h_all = frf(lin, omega)
     h = np.column_stack([h_all[:, lin.output(o), lin.input(i)] for o, i in chans])
     if noise > 0:
         n = np.random.default_rng(seed).standard_normal((2, *h.shape))
         h = h * (1 + noise * (n[0] + 1j * n[1]) / np.sqrt(2))
     source = f"synthetic: {case_name} model FRF, noise {noise:g}, seed {seed}"
-    return Measurement(omega, chans, h, True, None, source, tuple(unit_for(o) for o, _ in chans))
+    return Measurement(omega, chans, h, True, None, source, tuple(unit_for(o, signals) for o, _ in chans))

@@ -38,7 +38,8 @@ This is xtalk's one CSV dialect: :func:`write_csv` (``xtalk frf --csv``) and
 :func:`read_csv` and ``pandas.read_csv(path, comment="#")`` read it.
 
 Every loader checks: frequencies positive and strictly increasing, at least two of them, no NaN
-or infinity, channel names known to the model (:data:`OUTPUTS`, :data:`INPUTS`), units matching
+or infinity, channel names known to the model (a :class:`~xtalk.io.signals.Signals`: the case's
+outputs and inputs, by default the paper table's :data:`OUTPUTS` and :data:`INPUTS`), units matching
 each channel's kind, both parts of each re/im or mag/phase pair present, magnitudes non-negative,
 coherence in [0, 1], magnitudes within the plausible range of their channel kind
 (:data:`PLAUSIBLE_MAX`: 1e6 (m/s^2)/V, 1e5 A/V, 1e8 N/V, 1e2 m/V; larger values are a unit or
@@ -57,8 +58,10 @@ record 9 (ordinate numerator) axis label = output name, units label = its unit (
 ``N``, ``m``); record 10 (ordinate denominator) axis label = input name, units label ``V``; record
 8 abscissa units label ``Hz`` (specific data type 18, frequency). ID line 1 repeats
 ``<output>/<input>``, ID line 2 the source. Response/reference node and direction are written for
-other software (node = 1 + index in :data:`OUTPUTS` / 101 + index in :data:`INPUTS`, direction +1
-for horizontal ``_h`` signals, +3 for the others) and ignored on reading. Coherence, where present,
+other software (:meth:`xtalk.io.signals.Signals.uff_numbers`: for the paper's table node = 1 + index
+in :data:`OUTPUTS` / 101 + index in :data:`INPUTS`, direction +1 for horizontal ``_h`` signals, +3
+for the others; for another case from its own output and input lists and the directions of its
+machine's parts) and ignored on reading. Coherence, where present,
 is a data-set 58 of function type 6 (coherence) with the same labels and real data. Data-set 58
 has no field for the number of averages; where known it is written as ``averages: N`` in ID line
 4 (record 4, free text) of every data-set, and read from ID lines 3-5 (``averages: N`` or
@@ -85,16 +88,18 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..machine.model import INPUTS as _MODEL_INPUTS
 from .paper import PeakRow, peak_table
+from .signals import INPUTS, OUTPUT_UNITS, OUTPUTS, PAPER, Signals, frf_unit
 
 __all__ = [
     "DEFAULT_CHANNELS",
     "INPUTS",
     "OUTPUTS",
     "OUTPUT_UNITS",
+    "PAPER",
     "UNIT_SPELLINGS",
     "Measurement",
+    "Signals",
     "is_peak_table",
     "load",
     "load_any",
@@ -104,29 +109,10 @@ __all__ = [
     "write_csv",
 ]
 
-#: Output names of the linear model (the names of ``xtalk.machine.model.linearize(...).outputs``, kept in sync by a test).
-OUTPUTS: tuple[str, ...] = (
-    "a_h_center",
-    "a_v_edge",
-    "i_h",
-    "i_v",
-    "f_h",
-    "f_v",
-    "d_side_upper",
-    "d_side_lower",
-    "d_base_left",
-    "d_base_right",
-)
-
-#: Input names of the linear model [V].
-INPUTS: tuple[str, ...] = tuple(_MODEL_INPUTS)
-
-#: Output unit by the first letter of the output name (the channel kind).
-OUTPUT_UNITS: dict[str, str] = {"a": "m/s^2", "i": "A", "f": "N", "d": "m"}
-
 #: Canonical FRF unit per channel kind, and the spellings accepted for it in files.
 UNIT_SPELLINGS: dict[str, tuple[str, ...]] = {
     "(m/s^2)/V": ("(m/s^2)/V", "m/s^2/V", "(m/s²)/V", "m/s²/V", "(m/s2)/V", "m/s2/V"),
+    "(m/s)/V": ("(m/s)/V", "m/s/V"),
     "A/V": ("A/V",),
     "N/V": ("N/V",),
     "m/V": ("m/V",),
@@ -141,28 +127,31 @@ UNIT_SPELLINGS: dict[str, tuple[str, ...]] = {
 #: 3.5-6 decades below these bounds (model maxima 0.1 Hz-10 kHz: 234 (m/s^2)/V, 182 A/V,
 #: 2.2e4 N/V, 2.6e-4 m/V). There is no lower bound: a cross-axis channel may be structurally zero
 #: or below the sensor's noise floor.
-PLAUSIBLE_MAX: dict[str, float] = {"(m/s^2)/V": 1e6, "A/V": 1e5, "N/V": 1e8, "m/V": 1e2}
+#: A velocity sensor (``m/s``) is bounded like the coil current: the largest shakers reach ~2 m/s
+#: sine at ~1 V, and the same three decades of drive level and resonance give 1e5 (m/s)/V.
+PLAUSIBLE_MAX: dict[str, float] = {"(m/s^2)/V": 1e6, "(m/s)/V": 1e5, "A/V": 1e5, "N/V": 1e8, "m/V": 1e2}
 
 #: The two channels the paper measured: both sensors under horizontal drive.
 DEFAULT_CHANNELS: tuple[tuple[str, str], ...] = (("a_h_center", "e_h"), ("a_v_edge", "e_h"))
 
-#: Outputs along x (UFF direction +1); the others are along z (+3) or electrical.
-_HORIZONTAL = frozenset({"a_h_center", "i_h", "f_h", "d_side_upper", "d_side_lower"})
 _PEAK_HEADER = "row,case,input,channel,freq_hz,accel_mps2,drive_V"
-_OUTPUT_SPELLINGS = {"m/s^2": ("m/s^2", "m/s²", "m/s2"), "A": ("A",), "N": ("N",), "m": ("m",)}
+_OUTPUT_SPELLINGS = {"m/s^2": ("m/s^2", "m/s²", "m/s2"), "m/s": ("m/s",), "A": ("A",), "N": ("N",), "m": ("m",)}
 
 
-def unit_for(output: str) -> str:
+def unit_for(output: str, signals: Signals = PAPER) -> str:
     """Canonical FRF unit of an output per input volt, e.g. ``(m/s^2)/V`` for ``a_v_edge``.
 
     Parameters
     ----------
     output : str
         Output name, e.g. ``a_v_edge``.
+    signals : Signals
+        The model's signals (default the paper table's, whose unit follows the name's first letter).
 
     """
-    num = OUTPUT_UNITS[output[0]]
-    return f"({num})/V" if "/" in num else f"{num}/V"
+    if output in signals.outputs:
+        return signals.frf_unit(output)
+    return frf_unit(OUTPUT_UNITS[output[0]])
 
 
 @dataclass(frozen=True)
@@ -214,11 +203,9 @@ class Measurement:
             raise ValueError(f"Measurement.averages is {self.averages!r}; expected a positive integer or None")
         if len(self.units) != m:
             raise ValueError(f"Measurement.units has {len(self.units)} entries; expected one per channel ({m})")
-        for out, inp in self.channels:
-            if out not in OUTPUTS or inp not in INPUTS:
-                raise ValueError(
-                    f"Measurement.channels: unknown channel {out}/{inp}; outputs {OUTPUTS}, inputs {INPUTS}"
-                )
+        for pair in self.channels:  # the names are checked against a model where one is read or written
+            if len(pair) != 2 or not all(isinstance(n, str) and n and "/" not in n for n in pair):
+                raise ValueError(f"Measurement.channels: {pair!r} is not an (output, input) pair of signal names")
 
     @property
     def freq_hz(self) -> np.ndarray:
@@ -255,28 +242,35 @@ class Measurement:
         -------
         control.FrequencyResponseData
             Axis order ``[output, input, frequency]`` over the measured outputs and inputs (in
-            :data:`OUTPUTS` / :data:`INPUTS` order), ``omega`` in rad/s; a channel that was not
+            :data:`OUTPUTS` / :data:`INPUTS` order for the paper's names, else in the order they
+            first appear), ``omega`` in rad/s; a channel that was not
             measured is NaN. Named ``measured``; ``.units`` maps each signal to its SI unit and
             ``.source`` is :attr:`source`. Magnitude-only data (``has_phase`` False) keep phase 0.
 
         """
         import control
 
-        outs = [o for o in OUTPUTS if any(c[0] == o for c in self.channels)]
-        ins = [i for i in INPUTS if any(c[1] == i for c in self.channels)]
+        outs = list(dict.fromkeys(o for o, _ in self.channels))
+        ins = list(dict.fromkeys(i for _, i in self.channels))
+        if set(outs) <= set(OUTPUTS) and set(ins) <= set(INPUTS):  # the paper's names: xtalk's own order
+            outs, ins = [o for o in OUTPUTS if o in outs], [i for i in INPUTS if i in ins]
         data = np.full((len(outs), len(ins), self.omega.size), np.nan + 0j)
         for k, (o, i) in enumerate(self.channels):
             data[outs.index(o), ins.index(i)] = self.response[:, k]
         frd = control.frd(data, np.asarray(self.omega, dtype=float), outputs=outs, inputs=ins, name="measured")
-        frd.units = {**{o: OUTPUT_UNITS[o[0]] for o in outs}, **dict.fromkeys(ins, "V")}
+        per_volt = {o: u for (o, _), u in zip(self.channels, self.units, strict=True)}
+        frd.units = {**{o: per_volt[o].removesuffix("/V").strip("()") for o in outs}, **dict.fromkeys(ins, "V")}
         frd.source = self.source
         return frd
 
 
-def parse_channels(spec: str | Sequence[str] | Sequence[tuple[str, str]], where: str = "channels") -> tuple:
+def parse_channels(
+    spec: str | Sequence[str] | Sequence[tuple[str, str]], where: str = "channels", signals: Signals = PAPER
+) -> tuple:
     """Channels from ``"a_h_center/e_h,a_v_edge/e_h"``, a list of such strings, or (output, input) pairs.
 
-    Raises :class:`InputError` naming ``where`` for an unknown or malformed channel.
+    Raises :class:`InputError` naming ``where`` for an unknown or malformed channel, with the
+    model's valid outputs and inputs.
 
     Parameters
     ----------
@@ -284,22 +278,26 @@ def parse_channels(spec: str | Sequence[str] | Sequence[tuple[str, str]], where:
         The channels.
     where : str
         Option or key named in error messages.
+    signals : Signals
+        The model's signal names (:meth:`Signals.of`); default the paper table's.
 
     """
     items = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
     result = []
     for item in items:
         pair = tuple(item.split("/")) if isinstance(item, str) else tuple(item)
-        if len(pair) != 2 or pair[0] not in OUTPUTS or pair[1] not in INPUTS:
+        if len(pair) != 2 or pair[0] not in signals.outputs or pair[1] not in signals.inputs:
+            example = "/".join(signals.default_channels()[0])
             raise InputError(
-                f"{where}: {item!r} is not a known channel; expected <output>/<input> with output one of "
-                f"{', '.join(OUTPUTS)} and input one of {', '.join(INPUTS)}, e.g. a_v_edge/e_h."
+                f"{where}: {item!r} is not a known channel of {signals.name}; expected <output>/<input> with output one of "
+                f"{', '.join(signals.outputs)} and input one of {', '.join(signals.inputs)}, e.g. {example}."
             )
         if pair in result:
             raise InputError(f"{where}: channel {'/'.join(pair)} is given twice.")
         result.append(pair)
     if not result:
-        raise InputError(f"{where}: no channel given; expected e.g. a_h_center/e_h,a_v_edge/e_h.")
+        example = ",".join("/".join(c) for c in signals.default_channels()[:2])
+        raise InputError(f"{where}: no channel given; expected e.g. {example}.")
     return tuple(result)
 
 
@@ -340,13 +338,15 @@ def _read_text(path: Path) -> str:
         raise InputError(f"{path}: is a folder; expected a measurement file.") from None
 
 
-def read_csv(path: str | Path) -> Measurement:
+def read_csv(path: str | Path, signals: Signals = PAPER) -> Measurement:
     """Read a CSV FRF in the layout of the module docstring.
 
     Parameters
     ----------
     path : str or pathlib.Path
         The file.
+    signals : Signals
+        The model's signal names the channels must use (:meth:`Signals.of`); default the paper table's.
 
     Returns
     -------
@@ -389,7 +389,7 @@ def read_csv(path: str | Path) -> Measurement:
                 f"{path}: line {header_line}, column {col} ({name[:40]!r}): expected <output>/<input>:<part> with "
                 "part re, im, mag, phase_deg or coh."
             )
-        pair = parse_channels([chan], where=f"{path}: line {header_line}, column {col}")[0]
+        pair = parse_channels([chan], where=f"{path}: line {header_line}, column {col}", signals=signals)[0]
         if part in parts.setdefault(pair, {}):
             raise InputError(f"{path}: line {header_line}, column {col}: {name} appears twice.")
         parts[pair][part] = col - 1
@@ -423,7 +423,7 @@ def read_csv(path: str | Path) -> Measurement:
     with_coh = [pair for pair in channels if "coh" in parts[pair]]
     if with_coh and len(with_coh) != len(channels):
         raise InputError(f"{path}: line {header_line}: coherence columns for some channels only; expected all or none.")
-    units = _csv_units(path, meta, channels)
+    units = _csv_units(path, meta, channels, signals)
     rows, where = [], []
     for n in range(k + 1, len(lines)):
         text = lines[n].strip()
@@ -472,7 +472,7 @@ def read_csv(path: str | Path) -> Measurement:
                     "expected a value in [0, 1]."
                 )
             coherence[:, j] = c
-    _check_plausible(str(path), channels, response, where)
+    _check_plausible(str(path), channels, response, where, units)
     source = meta["source"][1] if "source" in meta and meta["source"][1] else str(path)
     averages = None
     if "averages" in meta:
@@ -501,11 +501,12 @@ def _csv_fields(path: Path, line: int, text: str) -> list[str]:
         raise InputError(f"{path}: line {line}: {exc}; expected comma-separated numbers.") from None
 
 
-def _check_plausible(where: str, channels: Sequence[tuple[str, str]], response: np.ndarray, at: Sequence[str]) -> None:
+def _check_plausible(
+    where: str, channels: Sequence[tuple[str, str]], response: np.ndarray, at: Sequence[str], units: Sequence[str]
+) -> None:
     """Refuse FRF magnitudes above :data:`PLAUSIBLE_MAX` for their channel kind (a unit or scaling error)."""
-    for j, (out, inp) in enumerate(channels):
-        unit = unit_for(out)
-        top = PLAUSIBLE_MAX[unit]
+    for j, ((out, inp), unit) in enumerate(zip(channels, units, strict=True)):
+        top = PLAUSIBLE_MAX.get(unit, math.inf)
         mag = np.abs(response[:, j])
         bad = np.flatnonzero(~(mag <= top))
         if bad.size:
@@ -516,7 +517,7 @@ def _check_plausible(where: str, channels: Sequence[tuple[str, str]], response: 
             )
 
 
-def _csv_units(path: Path, meta: dict[str, tuple[int, str]], channels: tuple) -> tuple[str, ...]:
+def _csv_units(path: Path, meta: dict[str, tuple[int, str]], channels: tuple, signals: Signals) -> tuple[str, ...]:
     if "units" not in meta:
         raise InputError(
             f"{path}: no '# units:' line before the header; expected e.g. '# units: (m/s^2)/V' "
@@ -533,11 +534,11 @@ def _csv_units(path: Path, meta: dict[str, tuple[int, str]], channels: tuple) ->
         )
     units = []
     for u, (out, inp) in zip(given, channels, strict=True):
-        want = unit_for(out)
+        want = unit_for(out, signals)
         if _canonical_unit(u) != want:
             raise InputError(
                 f"{path}: line {line}: unit {u!r} for channel {out}/{inp}; expected {want} "
-                f"(SI {OUTPUT_UNITS[out[0]]} per input volt)."
+                f"(SI {want.removesuffix('/V').strip('()')} per input volt)."
             )
         units.append(want)
     return tuple(units)
@@ -626,27 +627,29 @@ def is_peak_table(path: Path) -> bool:
     return False
 
 
-def load(path: str | Path) -> Measurement:
+def load(path: str | Path, signals: Signals = PAPER) -> Measurement:
     """Read a full FRF, dispatching on the extension: ``.csv``, ``.uff`` or ``.unv``.
 
     Parameters
     ----------
     path : str or Path
         The measurement file.
+    signals : Signals
+        The model's signal names the channels must use (:meth:`Signals.of`); default the paper table's.
 
     """
     path = Path(path)
     ext = path.suffix.lower()
     if ext == ".csv":
-        return read_csv(path)
+        return read_csv(path, signals)
     if ext in (".uff", ".unv"):
         from .uff import read_uff  # the UFF reader builds on this module
 
-        return read_uff(path)
+        return read_uff(path, signals)
     raise InputError(f"{path}: unknown measurement format {ext or '(no extension)'!r}; expected .csv, .uff or .unv.")
 
 
-def load_any(path: str | Path) -> Measurement | list[PeakRow]:
+def load_any(path: str | Path, signals: Signals = PAPER) -> Measurement | list[PeakRow]:
     """Read a full FRF (like :func:`load`) or a peak table (a CSV whose header starts ``row,case,``).
 
     A peak table is read by :func:`xtalk.io.paper.peak_table` and checked here for known channel and
@@ -656,11 +659,13 @@ def load_any(path: str | Path) -> Measurement | list[PeakRow]:
     ----------
     path : str or Path
         The measurement file.
+    signals : Signals
+        The model's signal names an FRF's channels must use; default the paper table's.
 
     """
     path = Path(path)
     if path.suffix.lower() != ".csv" or not is_peak_table(path):
-        return load(path)
+        return load(path, signals)
     return peak_table(path)
 
 

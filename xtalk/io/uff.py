@@ -14,12 +14,10 @@ import numpy as np
 
 from ..errors import InputError
 from .measurement import (
-    _HORIZONTAL,
     _OUTPUT_SPELLINGS,
-    INPUTS,
-    OUTPUT_UNITS,
-    OUTPUTS,
+    PAPER,
     Measurement,
+    Signals,
     _atomic_write,
     _averages,
     _check_grid,
@@ -91,7 +89,7 @@ def _check_complete(path: Path, sets: list[dict]) -> None:
             )
 
 
-def read_uff(path: str | Path) -> Measurement:
+def read_uff(path: str | Path, signals: Signals = PAPER) -> Measurement:
     """Read FRFs from a UFF file (data-sets of type 58, mapping in the module docstring).
 
     Function type 4 data-sets are the channels, function type 6 data-sets their coherence; other
@@ -101,6 +99,9 @@ def read_uff(path: str | Path) -> Measurement:
     ----------
     path : str or Path
         The UFF file.
+    signals : Signals
+        The model's signal names the channels must use (:meth:`xtalk.io.signals.Signals.of`); default
+        the paper table's.
 
     Raises
     ------
@@ -118,10 +119,11 @@ def read_uff(path: str | Path) -> Measurement:
             continue
         where = f"{path}: data-set {n} (type 58)"
         out, inp = str(s.get("ordinate_axis_lab", "")).strip(), str(s.get("orddenom_axis_lab", "")).strip()
-        if out not in OUTPUTS or inp not in INPUTS:
+        if out not in signals.outputs or inp not in signals.inputs:
             raise InputError(
-                f"{where}: record 9/10 axis labels give channel {out!r}/{inp!r}; expected the output name "
-                f"({', '.join(OUTPUTS)}) in record 9 and the input name ({', '.join(INPUTS)}) in record 10."
+                f"{where}: record 9/10 axis labels give channel {out!r}/{inp!r}, not one of {signals.name}; expected "
+                f"the output name ({', '.join(signals.outputs)}) in record 9 and the input name "
+                f"({', '.join(signals.inputs)}) in record 10."
             )
         pair = (out, inp)
         target = frfs if s["func_type"] == 4 else cohs
@@ -144,11 +146,11 @@ def read_uff(path: str | Path) -> Measurement:
         x, data = np.asarray(s["x"], dtype=float), np.asarray(s["data"])
         unit_num = str(s.get("ordinate_axis_units_lab", "")).strip()
         unit_den = str(s.get("orddenom_axis_units_lab", "")).strip()
-        want = OUTPUT_UNITS[pair[0][0]]
-        if unit_num not in _OUTPUT_SPELLINGS[want] or unit_den != "V":
+        want = signals.unit(pair[0])
+        if unit_num not in _OUTPUT_SPELLINGS.get(want, (want,)) or unit_den != "V":
             raise InputError(
                 f"{where}: record 9/10 units labels {unit_num!r}/{unit_den!r} for {'/'.join(pair)}; "
-                f"expected {want} (record 9) and V (record 10), i.e. {unit_for(pair[0])}."
+                f"expected {want} (record 9) and V (record 10), i.e. {unit_for(pair[0], signals)}."
             )
         abscissa = str(s.get("abscissa_axis_units_lab", "")).strip()
         if abscissa not in ("Hz", "NONE", "") or (abscissa != "Hz" and s.get("abscissa_spec_data_type") != 18):
@@ -168,7 +170,7 @@ def read_uff(path: str | Path) -> Measurement:
             if np.any(data < 0):
                 raise InputError(f"{where}: real FRF data with negative values; expected magnitudes (>= 0).")
         response.append(data.astype(complex))
-        units.append(unit_for(pair[0]))
+        units.append(unit_for(pair[0], signals))
         if cohs:
             cn, cs = cohs[pair]
             c = np.real(np.asarray(cs["data"], dtype=complex)).astype(float)
@@ -190,6 +192,7 @@ def read_uff(path: str | Path) -> Measurement:
             [pair],
             response[j][:, None],
             [f"value {k + 1}" for k in range(freq.size)],
+            [units[j]],
         )
     src = str(frfs[channels[0]][1].get("id2", "")).strip()
     source = src if src and src != "NONE" else str(path)
@@ -211,10 +214,16 @@ def read_uff(path: str | Path) -> Measurement:
     )
 
 
-def _uff_set(m: Measurement, j: int, func_type: int, data: np.ndarray, binary: bool) -> dict:
+#: UFF specific data type (record 8-10) of an output by its SI unit; 1 (general) for the others.
+_DATA_TYPE = {"m/s^2": 12, "m/s": 11, "m": 8, "N": 13, "A": 1}
+
+
+def _uff_set(m: Measurement, j: int, func_type: int, data: np.ndarray, binary: bool, signals: Signals = PAPER) -> dict:
     import pyuff
 
     out, inp = m.channels[j]
+    unit = m.units[j].removesuffix("/V").strip("()")
+    rsp_node, rsp_dir, ref_node, ref_dir = signals.uff_numbers(out, inp)
     # pyuff's dataset-58 dictionary builder: prepare_58(binary, id1..id5, func_type, rsp_node,
     # rsp_dir, ref_node, ref_dir, abscissa_spacing, *_spec_data_type, *_axis_units_lab, data, x)
     # (pyuff/datasets/dataset_58.py; README "Writing measurement data to UFF file",
@@ -227,15 +236,15 @@ def _uff_set(m: Measurement, j: int, func_type: int, data: np.ndarray, binary: b
         id3="written by xtalk",
         id4="NONE" if m.averages is None else f"averages: {m.averages}",
         func_type=func_type,
-        rsp_node=1 + OUTPUTS.index(out),
-        rsp_dir=1 if out in _HORIZONTAL else 3,
-        ref_node=101 + INPUTS.index(inp),
-        ref_dir=1 if inp == "e_h" else 3,
+        rsp_node=rsp_node,
+        rsp_dir=rsp_dir,
+        ref_node=ref_node,
+        ref_dir=ref_dir,
         abscissa_spacing=0,
         abscissa_spec_data_type=18,
         abscissa_axis_units_lab="Hz",
-        ordinate_spec_data_type={"a": 12, "d": 8, "f": 13, "i": 1}[out[0]],
-        ordinate_axis_units_lab=OUTPUT_UNITS[out[0]] if func_type == 4 else "NONE",
+        ordinate_spec_data_type=_DATA_TYPE.get(unit, 1),
+        ordinate_axis_units_lab=unit if func_type == 4 else "NONE",
         orddenom_spec_data_type=1,
         orddenom_axis_units_lab="V" if func_type == 4 else "NONE",
         data=data,
@@ -247,7 +256,7 @@ def _uff_set(m: Measurement, j: int, func_type: int, data: np.ndarray, binary: b
     return d
 
 
-def write_uff(m: Measurement, path: str | Path, binary: bool = False) -> Path:
+def write_uff(m: Measurement, path: str | Path, binary: bool = False, signals: Signals | None = None) -> Path:
     """Write a measurement as UFF data-sets 58 (one per channel, plus coherence), atomically.
 
     Parameters
@@ -258,6 +267,9 @@ def write_uff(m: Measurement, path: str | Path, binary: bool = False) -> Path:
         Target file (``.uff`` or ``.unv``).
     binary : bool
         Write binary 58b (full double precision) instead of ASCII 58 (frequencies to 6 digits).
+    signals : Signals, optional
+        The model's signals, for the node and direction numbers (:mod:`xtalk.io.signals`); default
+        the paper table's numbering for its names, else the order of the measurement's channels.
 
     Returns
     -------
@@ -275,12 +287,19 @@ def write_uff(m: Measurement, path: str | Path, binary: bool = False) -> Path:
     f = m.freq_hz
     if not binary and np.any(np.diff(np.array([float(f"{v:.5e}") for v in f])) <= 0):
         raise ValueError("write_uff: frequencies closer than ASCII UFF's 6 digits resolve; use binary=True")
+    if signals is None:
+        outs = tuple(dict.fromkeys(o for o, _ in m.channels))
+        ins = tuple(dict.fromkeys(i for _, i in m.channels))
+        units = tuple(m.units[[o for o, _ in m.channels].index(o)].removesuffix("/V").strip("()") for o in outs)
+        own = Signals(outs, units, ins, name="the measurement")
+        signals = PAPER if set(outs) <= set(PAPER.outputs) and set(ins) <= set(PAPER.inputs) else own
     sets = []
     for j in range(len(m.channels)):
         h = m.response[:, j]
-        sets.append(_uff_set(m, j, 4, h.astype(complex) if m.has_phase else np.abs(h).astype(float), binary))
+        data = h.astype(complex) if m.has_phase else np.abs(h).astype(float)
+        sets.append(_uff_set(m, j, 4, data, binary, signals))
     if m.coherence is not None:
-        sets += [_uff_set(m, j, 6, m.coherence[:, j].astype(float), binary) for j in range(len(m.channels))]
+        sets += [_uff_set(m, j, 6, m.coherence[:, j].astype(float), binary, signals) for j in range(len(m.channels))]
 
     def write(tmp: Path) -> None:
         # mode "add" on a fresh file: pyuff 2.5's "overwrite" reopens a binary set's file with "wb"

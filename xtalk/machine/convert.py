@@ -21,26 +21,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .case import Case
-from .model import DOF_UNITS, DOFS, Linear, Plant, assemble, linearize
+from .model import Linear, Plant, assemble, linearize
 
 if TYPE_CHECKING:  # control is slow to import; it is imported where a StateSpace is built or checked
     import control
 
 __all__ = ["as_linear", "as_plant", "channel_unit", "overrides", "signal_units", "statespace", "system_name"]
 
-#: Unit of each named signal the model can have (states, inputs, outputs).
-_SIGNAL_UNITS: dict[str, str] = {
-    **dict(zip(DOFS, DOF_UNITS, strict=True)),
-    **{f"v_{d}": f"{u}/s" for d, u in zip(DOFS, DOF_UNITS, strict=True)},
-    "i_h": "A",
-    "i_v": "A",
-    "e_h": "V",
-    "e_v": "V",
-    "a_h_center": "m/s^2",
-    "a_v_edge": "m/s^2",
-    "f_h": "N",
-    "f_v": "N",
-}
+#: Unit of an input or output signal of a foreign state space by the prefix of xtalk's naming
+#: (``topology`` and ``model.linearize`` name them so): drives ``e_*``, accelerations ``a_*``, coil
+#: currents ``i_*``, coil forces ``f_*``, film closings ``d_*``. A model's own signals carry their
+#: units (``Linear.output_units``, ``Linear.state_units``); this is only for names without them.
+_PREFIX_UNITS: dict[str, str] = {"e_": "V", "a_": "m/s^2", "i_": "A", "f_": "N", "d_": "m"}
 
 
 def _is_statespace(obj: Any) -> bool:
@@ -186,9 +178,11 @@ def signal_units(source: Any) -> dict[str, str]:
     Parameters
     ----------
     source : Case, Plant, Linear or control.StateSpace
-        The model. A state space made by :func:`statespace` carries its units; for any other one
-        the units follow xtalk's signal names (``a_v_edge`` -> ``m/s^2``, ``d_*`` -> ``m``) and
-        unknown names are left out.
+        The model. A case, plant or linear model gives its own units (``Linear.state_units``,
+        ``Linear.output_units``; inputs in V); a state space made by :func:`statespace` carries
+        them; for any other one the units follow the prefixes of xtalk's signal names (``a_*`` ->
+        ``m/s^2``, ``i_*`` -> ``A``, ``f_*`` -> ``N``, ``d_*`` -> ``m``, ``e_*`` -> ``V``) and other
+        names are left out.
 
     Returns
     -------
@@ -202,14 +196,12 @@ def signal_units(source: Any) -> dict[str, str]:
     if isinstance(source, (Case, Plant)):
         source = as_linear(source, "signal_units")
     if isinstance(source, Linear):
-        names = (*source.states, *source.inputs)
-        units = {n: _SIGNAL_UNITS[n] for n in names if n in _SIGNAL_UNITS}
-        units.update(dict.fromkeys(source.inputs, "V"))
         if source.state_units:
-            units.update(dict(zip(source.states, source.state_units, strict=True)))
+            units = dict(zip(source.states, source.state_units, strict=True))
+        else:  # a Linear built from a foreign state space: names with xtalk's prefixes, else generalised
+            units = {n: _guess_unit(n) or ("1/s" if n.startswith("v_") else "1") for n in source.states}
+        units.update(dict.fromkeys(source.inputs, "V"))
         units.update(dict(zip(source.outputs, source.output_units, strict=True)))
-        for n in source.states:  # coordinates an effect adds (e.g. a table bending mode) are generalised
-            units.setdefault(n, "1/s" if n.startswith("v_") else "1")
         return units
     if _is_statespace(source):
         names = (*source.state_labels, *source.input_labels, *source.output_labels)
@@ -218,9 +210,7 @@ def signal_units(source: Any) -> dict[str, str]:
 
 
 def _guess_unit(name: str) -> str:
-    if name in _SIGNAL_UNITS:
-        return _SIGNAL_UNITS[name]
-    return "m" if name.startswith("d_") else ""
+    return next((u for prefix, u in _PREFIX_UNITS.items() if name.startswith(prefix)), "")
 
 
 def channel_unit(source: Any, output: str, input: str) -> str:

@@ -21,10 +21,12 @@ Three formats, each written atomically (temporary file in the target folder, the
     the model must echo its inputs as outputs: a row block of zeros in ``C`` and the identity in
     ``D`` (Rattlesnake User's Manual, "Synthetic Example Problem using State Space Matrices",
     sandialabs/rattlesnake-vibration-controller, dev/book .../example_state_space). xtalk's archive
-    therefore holds ``C = [C_xtalk; 0]`` and ``D = [D_xtalk; I]``: the outputs are xtalk's outputs
-    (``a_h_center``, ``a_v_edge`` [m/s^2], currents [A], coil forces [N], film closings [m]) followed
-    by the echoed drive signals ``e_h``, ``e_v`` [V]. The channel table must list the response
-    channels in ``output_names`` order, then the two drive channels with their feedback devices.
+    therefore holds ``C = [C_xtalk; 0]`` and ``D = [D_xtalk; I]``: the outputs are the case model's
+    own outputs, in its order (its sensors, e.g. ``a_h_center``, ``a_v_edge`` of the paper's table or
+    ``a_x_center`` ... ``a_z_side`` of ``three_axis`` [m/s^2]; each driver's coil current [A] and coil
+    force [N]; each film's closing [m]) followed by the echoed drive signals, one per driver (``e_h``,
+    ``e_v``; ``e_x``, ``e_y``, ``e_z``) [V]. The channel table must list the response channels in
+    ``output_names`` order, then the drive channels with their feedback devices.
     Extra fields (names, units) are plain unicode arrays that Rattlesnake ignores and that load
     without pickle.
 
@@ -49,10 +51,11 @@ import numpy as np
 from .. import __version__
 from ..analysis.frequency import frf, grid
 from ..errors import InputError
-from ..io.measurement import Measurement, unit_for
+from ..io.measurement import Measurement, Signals, unit_for
 from ..io.measurement import write_csv as write_measurement_csv
 from ..machine.case import Case
-from ..machine.model import DOF_UNITS, DOFS, Linear, assemble, linearize
+from ..machine.convert import signal_units
+from ..machine.model import Linear, assemble, linearize
 
 __all__ = [
     "FORMATS",
@@ -102,9 +105,10 @@ class Exported:
 
 
 def state_units(lin: Linear) -> tuple[str, ...]:
-    """Units of the states, from their names: coordinates, ``v_<coordinate>`` rates, ``i_*`` currents.
+    """Units of the states: the model's own (``Linear.state_units``: coordinates, their rates, coil currents).
 
-    A state this version does not know (an effect may add some) gets the unit ``unknown``.
+    A linear model without that record (one built from a foreign state space) gets the units its
+    signal names imply (:func:`xtalk.machine.convert.signal_units`).
 
     Parameters
     ----------
@@ -112,16 +116,10 @@ def state_units(lin: Linear) -> tuple[str, ...]:
         The linear model.
 
     """
-    known = dict(zip(DOFS, DOF_UNITS, strict=True))
-
-    def unit(name: str) -> str:
-        if name in known:
-            return known[name]
-        if name.startswith("v_") and name[2:] in known:
-            return f"{known[name[2:]]}/s"
-        return "A" if name in ("i_h", "i_v") else "unknown"
-
-    return tuple(unit(s) for s in lin.states)
+    if lin.state_units:
+        return tuple(lin.state_units)
+    units = signal_units(lin)
+    return tuple(units[s] for s in lin.states)
 
 
 def model_arrays(lin: Linear) -> Exported:
@@ -275,7 +273,9 @@ def frf_measurement(lin: Linear, omega: np.ndarray, case_name: str = "") -> Meas
     channels = tuple((out, inp) for out in lin.outputs for inp in lin.inputs)
     response = h.reshape(omega.size, -1)  # output-major, as ``channels``
     source = f"xtalk {__version__}: linear model FRF of case {case_name}, every output per input volt"
-    return Measurement(omega, channels, response, True, None, source, tuple(unit_for(o) for o, _ in channels))
+    signals = Signals.of(lin, f"case {case_name}")
+    units = tuple(unit_for(o, signals) for o, _ in channels)
+    return Measurement(omega, channels, response, True, None, source, units)
 
 
 def write_csv(lin: Linear, omega: np.ndarray, path: Path, case_name: str = "") -> Path:
