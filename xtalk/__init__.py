@@ -79,6 +79,7 @@ imports only from its own layer or a lower one:
   - ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
   - ``plots``: figures (optional ``ax``, return the figure, never change the backend).
   - ``studyplots``: figures of the nonlinear check and the parameter studies.
+  - ``caseplots``: figures of any machine: every sensor under one drive, modes by motion.
   - ``document``: the format-neutral blocks of a report (text, tables, figures, sections).
   - ``sections``: the sections of the case and paper reports.
   - ``html``: a report as one self-contained HTML page.
@@ -146,6 +147,7 @@ _MODULES: dict[str, str] = {
     "timedomain": "analysis.timedomain",
     "verdict": "analysis.verdict",
     "virtualtest": "analysis.virtualtest",
+    "caseplots": "output.caseplots",
     "document": "output.document",
     "export": "output.export",
     "html": "output.html",

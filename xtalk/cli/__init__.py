@@ -185,6 +185,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--write", action="store_true", help="store the fitted values in cases/basic.toml")
     p.add_argument("--json", action="store_true")
     p.add_argument("--cases-dir", type=Path, default=None)
+    p.add_argument(
+        "--case",
+        default="basic",
+        help="basic (default): the fit is of the paper's cases; any other case is refused with the reason",
+    )
     p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser(
         "frf",
@@ -211,7 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--channels",
         default=None,
-        help="comma-separated <output>/<input> channels (default: a_h_center/e_h,a_v_edge/e_h)",
+        help="comma-separated <output>/<input> channels of the case's model (default: the paper's table "
+        "a_h_center/e_h,a_v_edge/e_h; another case every sensor under every drive)",
     )
     p.add_argument(
         "--like",

@@ -22,13 +22,31 @@ from .common import (
     _run_info,
     _seed,
 )
+from .text import matrix_lines, peak_lines, ratio_lines
+
+
+def _machine_kind(name: str, cases_dir) -> dict | None:
+    """What machine a case describes (space, bodies, drives, sensors), None if it does not load."""
+    from ..machine import case, topology
+
+    try:
+        m = topology.describe(case.load(name, cases_dir))
+    except InputError:  # listed all the same: `xtalk info --case NAME` says what is wrong with it
+        return None
+    return {
+        "space": m.space,
+        "bodies": [b.name for b in m.bodies],
+        "inputs": [d.input for d in m.drivers],
+        "sensors": [s.output for s in m.sensors],
+    }
 
 
 def cmd_cases(args: argparse.Namespace) -> int:
-    """List the case files."""
+    """List the case files with the machine each describes."""
     from ..machine import case
 
     rows = case.available(args.cases_dir)
+    kinds = {n: _machine_kind(n, args.cases_dir) for n, *_ in rows}
     if args.json:
         listing = [
             {
@@ -37,6 +55,7 @@ def cmd_cases(args: argparse.Namespace) -> int:
                 "extends": e,
                 "file": str(p),
                 "shipped": p.parent.resolve() == case.CASES_DIR.resolve(),
+                "machine": kinds[n],
             }
             for n, t, e, p in rows
         ]
@@ -46,33 +65,65 @@ def cmd_cases(args: argparse.Namespace) -> int:
     else:
         for n, t, e, p in rows:
             where = "" if p.parent.resolve() == case.CASES_DIR.resolve() else f"  [{p}]"
-            print(f"{n:<12} {('extends ' + e) if e else '':<16} {t}{where}")
+            k = kinds[n]
+            kind = (
+                f"{k['space']}, {len(k['bodies'])} bodies, drives {' '.join(k['inputs'])}, {len(k['sensors'])} sensors"
+                if k
+                else "does not load: see xtalk info --case " + n
+            )
+            print(f"{n:<12} {('extends ' + e) if e else '':<16} {t}{where}\n{'':<12} {'':<16} machine: {kind}")
     return 0
+
+
+def _key_lines(c) -> list[str]:
+    """Every key of a case (schema keys first, then those its files declare) with unit and meaning."""
+    from ..machine import case
+
+    keys = [k for k in case.SCHEMA if k in c.values] + [k for k in c.values if k not in case.SCHEMA]
+    lines = []
+    for key in keys:
+        v = c.values[key]
+        if key.startswith("effects.") and key.count(".") == 1:  # the marker of a switched-on effect
+            unit, doc = "-", f"switches on the effect {key.split('.')[1]} (xtalk effects)"
+        elif key in case.SCHEMA or key.startswith("effects."):
+            unit, doc = c.spec(key).unit, c.spec(key).doc
+        else:
+            unit, doc = c.spec(key).unit, f"declared by {Path(v.file).name} for its [machine]: {v.source}"
+        lines.append(f"{key:<34} [{unit or '-'}] {doc}")
+    return lines
 
 
 def cmd_info(args: argparse.Namespace) -> int:
     """Print parameters, sources and derived quantities."""
-    from ..machine import case
     from ..output import summary
 
-    if args.keys:
-        for key, spec in case.SCHEMA.items():
-            print(f"{key:<34} [{spec.unit}] {spec.doc}")
-        return 0
     c = _load(args)
+    if args.keys:
+        print("\n".join(_key_lines(c)))
+        return 0
     data = summary.info(c)
-    f = data["film"]
+    m = data["machine"]
     lines = [
         f"case {c.name}: {c.heading}",
         f"inherits: {' -> '.join(c.chain)}",
-        f"film: h0 = {f['h0_m'] * 1e6:.1f} um, k = -dW/dh = {f['stiffness_N_per_m']:.4g} N/m per film, "
-        f"p_r/p_s = {f['pressure_ratio']:.3f}, W(h0) = {f['load_N']:.4g} N, beta = {f['beta']:.3f}",
-        f"pitch stiffness about the mass centre = {data['pitch_stiffness_N_m_per_rad']:.4g} N m/rad",
-        f"nominal force (blocked coil, Gamma A_m e_d / R) = {data['nominal_force_N']:.4g} N "
-        f"(the paper quotes {data['paper_force_N']:.0f} N)",
-        "",
-        f"{'key':<34} {'value':>14} {'unit':<8} source",
+        f"machine: {m['space']}, {len(m['coordinates'])} coordinates ({', '.join(d['name'] for d in m['coordinates'])})",
+        *[f"  body {b['name']}: {b['mass_kg']:.4g} kg, coordinates {', '.join(b['coordinates'])}" for b in m["bodies"]],
+        f"  films: {len(m['films'])} opposed pairs in groups "
+        + ", ".join(f"{g} ({n})" for g, n in _counts(f["group"] for f in m["films"]).items()),
+        f"  sensors: {', '.join(s['output'] + ' (' + s['quantity'] + ')' for s in m['sensors'])}",
     ]
+    for name, f in data["pads"].items():
+        lines.append(
+            f"film pad {name}: h0 = {f['h0_m'] * 1e6:.1f} um, k = -dW/dh = {f['stiffness_N_per_m']:.4g} N/m per film, "
+            f"p_r/p_s = {f['pressure_ratio']:.3f}, W(h0) = {f['load_N']:.4g} N, beta = {f['beta']:.3f}"
+        )
+    if "pitch_stiffness_N_m_per_rad" in data:  # the paper table's quantities
+        lines.append(f"pitch stiffness about the mass centre = {data['pitch_stiffness_N_m_per_rad']:.4g} N m/rad")
+    for inp, force in data["nominal_forces_N"].items():
+        lines.append(f"nominal force of {inp} ({data['nominal_force_convention']}) = {force:.4g} N")
+    if "paper_force_N" in data:
+        lines.append(f"(the paper quotes {data['paper_force_N']:.0f} N for its horizontal driver)")
+    lines += ["", f"{'key':<34} {'value':>14} {'unit':<8} source"]
     for key, p in data["parameters"].items():
         value = p["value"] if isinstance(p["value"], str) else f"{p['value']:.6g}"
         lines.append(f"{key:<34} {value:>14} {p['unit']:<8} {p['source']}")
@@ -80,19 +131,15 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _peak_lines(data: dict) -> list[str]:
-    lines = [f"{'channel':<12} {'drive':<5} {'peak [Hz]':>10} {'peak [m/s^2]':>13}"]
-    for key, inp in (("peaks", "e_h"), ("peaks_vertical_drive", "e_v")):
-        for name, p in data[key].items():
-            if p.get("zero_by_symmetry"):
-                lines.append(f"{name:<12} {inp:<5} {'—':>10} {'—':>13}  {p['reason']}")
-            else:
-                lines.append(f"{name:<12} {inp:<5} {p['freq_hz']:>10.2f} {p['accel_mps2']:>13.4f}")
-    return lines
+def _counts(items) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for item in items:
+        out[item] = out.get(item, 0) + 1
+    return out
 
 
 def cmd_bode(args: argparse.Namespace) -> int:
-    """Bode plots, paper-style plot and peak table."""
+    """Bode plots and the peak table: the cross-talk matrix, every sensor under every drive."""
     from ..output import summary
 
     c = _load(args)
@@ -100,23 +147,31 @@ def cmd_bode(args: argparse.Namespace) -> int:
     out = _outdir(args, c.label)
     files = []
     if not args.no_plots:
-        import numpy as np
-
         from ..output import plots
 
         lin, omega, h = arrays["lin"], arrays["omega"], arrays["response"]
-        files.append(plots.save(plots.bode_figure(lin, omega, h, c.heading), out / "bode.png"))
-        amps = {n: np.abs(h[:, lin.output(n), lin.input("e_h")]) * data["drive_V"] for n in data["peaks"]}
-        files.append(
-            plots.save(
-                plots.paper_figure(omega, amps, arrays["peaks"], c.heading, data["drive_V"]), out / "acceleration.png"
+        if summary.is_paper_layout(lin):  # the paper's figures: both sensors, both drives; its Fig. 10/12/14
+            files.append(plots.save(plots.bode_figure(lin, omega, h, c.heading), out / "bode.png"))
+            amps = {n: np.abs(h[:, lin.output(n), lin.input("e_h")]) * data["drive_V"] for n in data["peaks"]}
+            files.append(
+                plots.save(
+                    plots.paper_figure(omega, amps, arrays["peaks"], c.heading, data["drive_V"]),
+                    out / "acceleration.png",
+                )
             )
-        )
+        else:  # one figure per drive, every sensor in it
+            from ..output import caseplots
+
+            for inp in lin.inputs:
+                fig = caseplots.drive_bode_figure(lin, omega, h, inp, c.heading, data["drive_V"])
+                files.append(plots.save(fig, out / f"bode_{inp}.png"))
     data["files"] = [str(f) for f in files]
     text = [
         f"case {c.name}: {c.heading}",
         f"drive e_d = {data['drive_V']:g} V (sine), band {data['band_hz'][0]:g}-{data['band_hz'][1]:g} Hz",
-        *_peak_lines(data),
+        *matrix_lines(data["crosstalk_matrix"]),
+        "",
+        *peak_lines(data["channels"]),
     ]
     text += [f"wrote {f}" for f in files]
     _emit(args, data, "\n".join(text))
@@ -124,7 +179,7 @@ def cmd_bode(args: argparse.Namespace) -> int:
 
 
 def cmd_crosstalk(args: argparse.Namespace) -> int:
-    """Cross-talk transfer function and cross-axis ratio."""
+    """Cross-talk transfer functions and cross-axis ratios of every drive at every other sensor."""
     from ..output import summary
 
     c = _load(args)
@@ -136,27 +191,13 @@ def cmd_crosstalk(args: argparse.Namespace) -> int:
 
         files.append(plots.save(plots.crosstalk_figure(arrays["results"], c.heading), out / "crosstalk.png"))
     data["files"] = [str(f) for f in files]
-
-    def worst(part: dict, ratio: str) -> str:
-        if part["zero_by_symmetry"]:
-            return f"{ratio}: {part['reason']}"
-        return (
-            f"worst {ratio} = {part['peak_ratio']:.4g} at {part['peak_ratio_freq_hz']:.2f} Hz; "
-            f"above the limit in {_bands(part['exceeds_limit_hz'])}"
-        )
-
     text = [
-        f"case {c.name}: cross-axis ratio limit {data['limit']:g}",
-        f"horizontal drive: {worst(data, '|a_v_edge|/|a_h_center|')}",
-        f"vertical drive:   {worst(data['vertical_drive'], '|a_h_center|/|a_v_edge|')}",
+        f"case {c.name}: cross-axis ratio limit {data['limit']:g} (analysis.crosstalk_limit)",
+        *ratio_lines(data["ratios"], data["limit"]),
         *[f"wrote {f}" for f in files],
     ]
     _emit(args, data, "\n".join(text))
     return 0
-
-
-def _bands(bands: list) -> str:
-    return ", ".join(f"{a:.1f}-{b:.1f} Hz" for a, b in bands) if bands else "no band"
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
@@ -172,22 +213,27 @@ def cmd_modes(args: argparse.Namespace) -> int:
         from ..output import plots
 
         plant, ms = arrays["plant"], arrays["modes"]
-        lin = frequency.linearize(plant)
         band = [m for m in ms if m.oscillatory and m.freq_hz <= c["analysis.fmax"]]
-        pk = frequency.case_peaks(c)
-        defl = {
-            f"forced, e_h at {p.freq_hz:.1f} Hz\n({name} peak)": frequency.deflection(lin, p.omega)[: plant.n_dof]
-            for name, p in pk.items()
-            if not p.zero_by_symmetry
-        }
-        files.append(plots.save(plots.modes_figure(plant, band, defl, c.heading), out / "modes.png"))
+        if plots.has_paper_outline(plant):  # the paper's deformed-shape drawing (Fig. 11/13/15)
+            lin = frequency.linearize(plant)
+            pk = frequency.case_peaks(c)
+            defl = {
+                f"forced, e_h at {p.freq_hz:.1f} Hz\n({name} peak)": frequency.deflection(lin, p.omega)[: plant.n_dof]
+                for name, p in pk.items()
+                if not p.zero_by_symmetry
+            }
+            files.append(plots.save(plots.modes_figure(plant, band, defl, c.heading), out / "modes.png"))
+        else:  # any other machine: which motion each mode is
+            from ..output import caseplots
+
+            files.append(plots.save(caseplots.participation_figure(band, c.heading), out / "modes.png"))
     data["files"] = [str(f) for f in files]
-    lines = [f"case {c.name}: {c.heading}", f"{'f [Hz]':>9} {'zeta':>8}  {'dominant':<11} energy shares"]
+    lines = [f"case {c.name}: {c.heading}", f"{'f [Hz]':>9} {'zeta':>8}  {'dominant':<14} energy shares"]
     for m in data["modes"]:
         shares = ", ".join(f"{k} {v:.2f}" for k, v in sorted(m["energy"].items(), key=lambda kv: -kv[1]) if v > 0.02)
-        lines.append(f"{m['freq_hz']:>9.2f} {m['damping_ratio']:>8.4f}  {m['dominant']:<11} {shares}")
+        lines.append(f"{m['freq_hz']:>9.2f} {m['damping_ratio']:>8.4f}  {m['dominant']:<14} {shares}")
     for m in data["overdamped"]:
-        lines.append(f"{'real pole':>9} {m['freq_hz']:>8.2f}  {m['dominant']:<11} (overdamped, |lambda|/2pi in Hz)")
+        lines.append(f"{'real pole':>9} {m['freq_hz']:>8.2f}  {m['dominant']:<14} (overdamped, |lambda|/2pi in Hz)")
     lines += [f"wrote {f}" for f in files]
     _emit(args, data, "\n".join(lines))
     return 0
@@ -217,13 +263,16 @@ def cmd_frf(args: argparse.Namespace) -> int:
         raise InputError("--binary applies to --uff only (binary UFF 58b).")
     _seed(args.seed)
     c = _load(args)
+    plant = model.assemble(c)
+    lin = model.linearize(plant)
+    signals = measurement.Signals.of(lin, f"case {c.name}", plant.machine)
     if not (np.isfinite(args.noise) and args.noise >= 0):
         raise InputError(f"--noise {args.noise:g}: expected a non-negative relative noise level, e.g. 0.01 for 1 %.")
     if args.like is not None:
         given = [o for o in ("fmin", "fmax", "points", "channels") if getattr(args, o) is not None]
         if given:
             raise InputError(f"--like takes the grid and channels from {args.like}; drop --{', --'.join(given)}.")
-        like = measurement.load(args.like)
+        like = measurement.load(args.like, signals)
         omega, channels = like.omega, like.channels
         fmin, fmax, points = float(like.freq_hz[0]), float(like.freq_hz[-1]), like.omega.size
     else:
@@ -238,11 +287,13 @@ def cmd_frf(args: argparse.Namespace) -> int:
             raise InputError(f"--points {points}: expected an integer of at least 2.")
         if args.points is not None:
             budget.check_frequencies("--points", points, args.force_large)
-        channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
+        channels = measurement.parse_channels(
+            args.channels or signals.default_channels(), where="--channels", signals=signals
+        )
         omega = 2 * np.pi * np.linspace(fmin, fmax, points)
     name = c.name + (f" (--set {' '.join(args.overrides)})" if args.overrides else "")
-    m = synthetic.synthesize(model.linearize(model.assemble(c)), omega, channels, args.noise, args.seed, case_name=name)
-    path, fmt = _write_measurement(args, m)
+    m = synthetic.synthesize(lin, omega, channels, args.noise, args.seed, case_name=name)
+    path, fmt = _write_measurement(args, m, signals)
     data = {
         "case": c.name,
         "file": str(path),
@@ -259,7 +310,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
+def _write_measurement(args: argparse.Namespace, m, signals=None) -> tuple[Path, str]:
     from ..io import measurement, uff
 
     target = args.csv if args.csv is not None else args.uff
@@ -267,7 +318,7 @@ def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
     if args.csv is not None:
         return measurement.write_csv(m, args.csv, form="magphase" if args.magphase else "reim"), "csv"
     try:
-        return uff.write_uff(m, args.uff, binary=args.binary), "uff"
+        return uff.write_uff(m, args.uff, binary=args.binary, signals=signals), "uff"
     except ValueError:
         raise InputError(
             f"--uff {args.uff}: neighbouring frequencies differ in less than ASCII UFF's 6 significant digits; "
@@ -334,11 +385,34 @@ def _frf_h1(args: argparse.Namespace) -> int:
     return 0
 
 
+def _refuse_calibrate(args: argparse.Namespace) -> None:
+    """``calibrate --case X``: the fit is of the paper's Tables 2-3 only; say why and what to use instead."""
+    from ..machine import case, model
+    from ..output import summary
+
+    c = case.load(args.case, args.cases_dir)
+    if summary.is_paper_layout(model.linearize(model.assemble(c))):
+        raise InputError(
+            f"xtalk calibrate --case {args.case}: the calibration fits the free values of the basic case (stored in "
+            "basic.toml) to the paper's Tables 2-3 rows of basic, afl and oft together, so it takes no other case; "
+            "expected `xtalk calibrate` without --case (or --case basic)."
+        )
+    raise InputError(
+        f"xtalk calibrate --case {args.case}: the calibration fits the paper's two-axis table to the model rows of "
+        "its Tables 2-3 (basic, afl, oft) and applies to no other machine; case "
+        f"{c.name} has the inputs and sensors of another layout. Expected a paper case, or, to fit the assumed "
+        f"values of your own case to a measurement: xtalk diagnose --case {args.case} --measured FILE "
+        "--candidates parameters."
+    )
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Fit the free parameters to the paper and optionally store them."""
     from ..analysis import calibrate
     from ..machine import case
 
+    if args.case != "basic":
+        _refuse_calibrate(args)
     path = case.resolve("basic", args.cases_dir) if args.write else None
     if path is not None and case.is_shipped(path):  # checked before the fit, which takes seconds
         raise InputError(

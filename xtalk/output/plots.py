@@ -28,6 +28,7 @@ __all__ = [
     "bode_figure",
     "crosstalk_figure",
     "diagnosis_figure",
+    "has_paper_outline",
     "mode_shape_figure",
     "modes_figure",
     "paper_figure",
@@ -229,14 +230,17 @@ def paper_figure(
 def crosstalk_figure(results: list[CrossTalk], title: str, ax: Any = None) -> Figure:
     """Cross-talk transfer function magnitude and cross-axis ratio vs frequency, with the limit.
 
+    One column per drive; every cross sensor of that drive is a curve in its column (the paper's
+    table has one per drive).
+
     Parameters
     ----------
     results : list of CrossTalk
-        One per drive axis (:func:`xtalk.analysis.frequency.crosstalk`).
+        Per drive and cross sensor (:func:`xtalk.analysis.frequency.crosstalk_all`).
     title : str
         Figure title.
     ax : array of matplotlib Axes, optional
-        2 x len(results) axes; default a new figure.
+        2 x (number of drives) axes; default a new figure.
 
     Returns
     -------
@@ -244,34 +248,71 @@ def crosstalk_figure(results: list[CrossTalk], title: str, ax: Any = None) -> Fi
         The figure.
 
     """
-    fig, axes, new = _panels(ax, 2, len(results), sharex=True, figsize=(4.5 * len(results), 6))
-    for j, ct in enumerate(results):
-        f = ct.omega / (2 * np.pi)
-        axes[0, j].set_ylabel(f"|{ct.cross_output} / {ct.input}| [(m/s²)/V]")
-        axes[0, j].set_title(f"cross-talk of drive {ct.input}", fontsize=10)
+    by_input: dict[str, list[CrossTalk]] = {}
+    for ct in results:
+        by_input.setdefault(ct.input, []).append(ct)
+    n = max(len(by_input), 1)
+    fig, axes, new = _panels(ax, 2, n, sharex=True, figsize=(4.5 * n, 6))
+    for j, (inp, group) in enumerate(by_input.items()):
+        f = group[0].omega / (2 * np.pi)
+        shown = [ct for ct in group if not ct.zero_by_symmetry]
+        cross = ", ".join(ct.cross_output for ct in group)
+        axes[0, j].set_ylabel(f"|{cross if len(group) == 1 else 'cross sensor'} / {inp}| [(m/s²)/V]")
+        axes[0, j].set_title(f"cross-talk of drive {inp}", fontsize=10)
         axes[1, j].set_ylabel("cross-axis ratio [1]")
         axes[1, j].set_xlabel("frequency [Hz]")
-        if ct.zero_by_symmetry:  # no curve of rounding noise, no "worst ratio 3e-12"
-            for ax in axes[:, j]:
-                _zero_note(ax)
-                ax.set_xlim(f[0], f[-1])
+        if not shown:  # no curve of rounding noise, no "worst ratio 3e-12"
+            for a in axes[:, j]:
+                _zero_note(a)
+                a.set_xlim(f[0], f[-1])
             continue
-        axes[0, j].semilogy(f, np.abs(ct.transfer))
-        axes[1, j].semilogy(f, ct.ratio, label=f"|{ct.cross_output}| / |{ct.test_output}|")
-        axes[1, j].axhline(ct.limit, color="r", ls="--", label=f"limit {ct.limit:g}")
-        k = ct.peak_index
-        axes[1, j].plot(f[k], ct.ratio[k], "ko")
+        for ct in shown:
+            label = f"|{ct.cross_output}| / |{ct.test_output}|"
+            axes[0, j].semilogy(f, np.abs(ct.transfer), label=ct.cross_output)
+            axes[1, j].semilogy(f, ct.ratio, label=label)
+        axes[1, j].axhline(group[0].limit, color="r", ls="--", label=f"limit {group[0].limit:g}")
+        worst = max(shown, key=lambda ct: float(ct.ratio[ct.peak_index]))
+        k = worst.peak_index
+        axes[1, j].plot(f[k], worst.ratio[k], "ko")
         axes[1, j].annotate(
-            f"{ct.ratio[k]:.3g} at {f[k]:.1f} Hz",
-            (f[k], ct.ratio[k]),
+            f"{worst.ratio[k]:.3g} at {f[k]:.1f} Hz",
+            (f[k], worst.ratio[k]),
             textcoords="offset points",
             xytext=(6, -12),
             fontsize=8,
         )
-        axes[1, j].legend(fontsize=8)
+        zero = [ct.cross_output for ct in group if ct.zero_by_symmetry]
+        if zero:
+            axes[0, j].text(0.02, 0.02, f"{', '.join(zero)}: {ZERO_REASON}", transform=axes[0, j].transAxes, fontsize=7)
+        if len(shown) > 1:
+            axes[0, j].legend(fontsize=7)
+        axes[1, j].legend(fontsize=7 if len(shown) > 1 else 8)
         for a in axes[:, j]:
             a.grid(True, which="both", alpha=0.3)
     return _finish(fig, new, f"Cross-talk — {title}")
+
+
+#: Coordinates and keys the paper table's outline drawing needs (:func:`shape_axes`).
+_OUTLINE_DOFS = ("x_t", "z_t", "theta_t", "x_h", "z_v")
+_OUTLINE_KEYS = ("table.half_length", "table.top_height", "geometry.force_height", "geometry.force_line_shift")
+
+
+def has_paper_outline(plant: Plant) -> bool:
+    """True if the plant is the paper's two-axis layout, whose deformed-shape drawing applies.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+
+    Returns
+    -------
+    bool
+        Whether :func:`modes_figure` can draw it (coordinates ``x_t``, ``z_t``, ``theta_t``,
+        ``x_h``, ``z_v`` and the table's outline keys); other machines get
+        :func:`xtalk.output.caseplots.participation_figure`.
+    """
+    return set(_OUTLINE_DOFS) <= set(plant.dofs) and all(k in plant.case.values for k in _OUTLINE_KEYS)
 
 
 def _outline(ax, plant: Plant, q: np.ndarray, scale: float, style: dict) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, crosstalk_all, frf, grid, peaks
+from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, axis_sensor, crosstalk_all, frf, grid, peaks
 from ..analysis.modes import modes
 from ..machine import bearing
 from ..machine.case import Case
@@ -205,6 +205,23 @@ def _channel_entry(lin: Linear, p: Peak) -> dict:
     return row
 
 
+def _matrix(lin: Linear, by_input: dict[str, dict[str, Peak]]) -> dict:
+    """The cross-talk matrix: peak of each drive's own-axis sensor under every drive (rows: drives)."""
+    outputs = list(dict.fromkeys(o for o in (axis_sensor(lin, i) for i in lin.inputs) if o is not None))
+
+    def cell(p: Peak, q: str):
+        return None if p.zero_by_symmetry else getattr(p, q)
+
+    return {
+        "inputs": list(lin.inputs),
+        "outputs": outputs,
+        "units": [lin.output_units[lin.output(o)] for o in outputs],
+        "value": [[cell(by_input[i][o], "amplitude") for o in outputs] for i in lin.inputs],
+        "freq_hz": [[cell(by_input[i][o], "freq_hz") for o in outputs] for i in lin.inputs],
+        "zero_by_symmetry": [[by_input[i][o].zero_by_symmetry for o in outputs] for i in lin.inputs],
+    }
+
+
 def bode(model: Case | Plant) -> tuple[dict, dict]:
     """Peaks of every sensor under every drive, plus the arrays to plot.
 
@@ -216,9 +233,11 @@ def bode(model: Case | Plant) -> tuple[dict, dict]:
     Returns
     -------
     (dict, dict)
-        The ``xtalk bode --json`` contract (``channels``: one entry per input and sensor; the
-        paper's cases also keep ``peaks`` under e_h and ``peaks_vertical_drive`` under e_v), and
-        the arrays the figures need.
+        The ``xtalk bode --json`` contract (``channels``: one entry per input and sensor;
+        ``crosstalk_matrix``: rows ``inputs``, columns ``outputs`` (each drive's own-axis sensor),
+        the peak ``value`` [its ``units``] at the drive level and its ``freq_hz``, null where
+        ``zero_by_symmetry``; the paper's cases also keep ``peaks`` under e_h and
+        ``peaks_vertical_drive`` under e_v), and the arrays the figures need.
 
     """
     case, lin, omega, h = _on_grid(model, "bode")
@@ -233,6 +252,7 @@ def bode(model: Case | Plant) -> tuple[dict, dict]:
         data["peaks"] = table(by_input["e_h"])
         data["peaks_vertical_drive"] = table(by_input["e_v"])
     data["channels"] = [_channel_entry(lin, p) for result in by_input.values() for p in result.values()]
+    data["crosstalk_matrix"] = _matrix(lin, by_input)
     data["band_hz"] = [float(omega[0] / (2 * np.pi)), float(omega[-1] / (2 * np.pi))]
     first, *rest = by_input.values()
     arrays = {"lin": lin, "omega": omega, "response": h, "peaks": first, "by_input": by_input}
@@ -260,6 +280,23 @@ def _ratio_entry(ct: CrossTalk, f: np.ndarray) -> dict:
     }
 
 
+def _parallel_sensors(plant: Plant) -> set[tuple[str, str]]:
+    """Pairs of sensors that measure along the same line direction (e.g. two vertical sensors).
+
+    The ratio of such a pair is the non-uniformity of one axis over the table (rocking), not a
+    cross-axis ratio; the cross-talk table marks it.
+    """
+    sensors = plant.machine.sensors if plant.machine is not None else ()
+    out = set()
+    for a in sensors:
+        for b in sensors:
+            if a.output != b.output and a.quantity == b.quantity:
+                u, v = np.asarray(a.direction, dtype=float), np.asarray(b.direction, dtype=float)
+                if abs(abs(float(u @ v)) - float(np.linalg.norm(u) * np.linalg.norm(v))) <= 1e-12:
+                    out.add((a.output, b.output))
+    return out
+
+
 def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
     """Worst cross-axis ratio of every drive at every other sensor, and the bands above the limit.
 
@@ -272,13 +309,17 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
     -------
     (dict, dict)
         The ``xtalk crosstalk --json`` contract (``ratios``: one entry per drive and cross
-        sensor; the paper's cases also keep e_h's entry at the top level and e_v's under
+        sensor, ``parallel`` true where the cross sensor measures along the test axis' direction
+        at another point, so its ratio is that axis' non-uniformity rather than a cross-axis
+        ratio; the paper's cases also keep e_h's entry at the top level and e_v's under
         ``vertical_drive``), and the results the figures need.
 
     """
-    case, lin, omega, h = _on_grid(model, "crosstalk_summary")
+    plant = as_plant(model, "crosstalk_summary")
+    case, lin, omega, h = _on_grid(plant, "crosstalk_summary")
     limit = case["analysis.crosstalk_limit"]
     results = crosstalk_all(lin, omega, limit, response=h)
+    parallel = _parallel_sensors(plant)
     f = omega / (2 * np.pi)
     data: dict = {"case": case.name}
     if is_paper_layout(lin):
@@ -289,7 +330,13 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
     else:
         data["limit"] = limit
     data["ratios"] = [
-        {"input": ct.input, "test_output": ct.test_output, "cross_output": ct.cross_output, **_ratio_entry(ct, f)}
+        {
+            "input": ct.input,
+            "test_output": ct.test_output,
+            "cross_output": ct.cross_output,
+            "parallel": (ct.test_output, ct.cross_output) in parallel,
+            **_ratio_entry(ct, f),
+        }
         for ct in results
     ]
     return data, {"results": results}

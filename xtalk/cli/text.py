@@ -1,0 +1,101 @@
+"""The text tables the commands print, from their JSON contracts (any case, any machine)."""
+
+from __future__ import annotations
+
+#: What a structurally zero cell of the cross-talk matrix shows (the peak table says why in words).
+ZERO_CELL = "—"
+
+
+def _number(value: float) -> str:
+    return f"{value:.4g}"
+
+
+def matrix_lines(m: dict) -> list[str]:
+    """The cross-talk matrix of ``xtalk bode``: rows drives, columns each drive's own-axis sensor.
+
+    Parameters
+    ----------
+    m : dict
+        The ``crosstalk_matrix`` of :func:`xtalk.output.summary.bode`.
+
+    """
+    if not m["outputs"]:
+        return ["cross-talk matrix: no drive has a sensor on its axis (machine.drivers.<input>.sensor)"]
+    units = sorted(set(m["units"]))
+    width = max(12, *(len(o) + 2 for o in m["outputs"]))
+    head = f"{'drive':<8}" + "".join(f"{o:>{width}}" for o in m["outputs"])
+    lines = [
+        f"cross-talk matrix: peak response [{', '.join(units)}] at the drive level "
+        f"(rows: drive; columns: each drive's own-axis sensor)",
+        head,
+    ]
+    for inp, row in zip(m["inputs"], m["value"], strict=True):
+        cells = "".join(f"{ZERO_CELL if v is None else _number(v):>{width}}" for v in row)
+        lines.append(f"{inp:<8}{cells}")
+    if any(any(row) for row in m["zero_by_symmetry"]):
+        lines.append(f"{ZERO_CELL}: no coupling, structurally zero by the machine's symmetry")
+    return lines
+
+
+def peak_lines(channels: list[dict]) -> list[str]:
+    """Peak table of ``xtalk bode``: every sensor under every drive, in drive order.
+
+    Parameters
+    ----------
+    channels : list of dict
+        The ``channels`` of :func:`xtalk.output.summary.bode`.
+
+    """
+    width = max(12, *(len(c["output"]) for c in channels))
+    lines = [f"{'channel':<{width}} {'drive':<5} {'peak [Hz]':>10} {'peak':>13} unit"]
+    for c in channels:
+        if c["zero_by_symmetry"]:
+            lines.append(f"{c['output']:<{width}} {c['input']:<5} {'—':>10} {'—':>13}  {c['reason']}")
+        else:
+            lines.append(
+                f"{c['output']:<{width}} {c['input']:<5} {c['freq_hz']:>10.2f} {c['value']:>13.4f} {c['unit']}"
+            )
+    return lines
+
+
+def bands(bands: list) -> str:
+    """Frequency bands [Hz] as text, ``no band`` if there is none."""
+    return ", ".join(f"{a:.1f}-{b:.1f} Hz" for a, b in bands) if bands else "no band"
+
+
+def ratio_lines(ratios: list[dict], limit: float) -> list[str]:
+    """Cross-talk table of ``xtalk crosstalk``: every drive against every other sensor of its unit.
+
+    Parameters
+    ----------
+    ratios : list of dict
+        The ``ratios`` of :func:`xtalk.output.summary.crosstalk_summary`.
+    limit : float
+        The cross-axis ratio limit [1].
+
+    """
+    if not ratios:
+        return ["no drive has a sensor on its axis and another sensor of the same unit to compare"]
+    width = max(10, *(len(r["cross_output"]) for r in ratios))
+    test = max(10, *(len(r["test_output"]) for r in ratios))
+    lines = [
+        f"{'drive':<6} {'test axis':<{test}} {'cross':<{width}} {'peak ratio':>11} {'at [Hz]':>8}  above the limit"
+    ]
+    for r in ratios:
+        head = f"{r['input']:<6} {r['test_output']:<{test}} {r['cross_output']:<{width}}"
+        if r["zero_by_symmetry"]:
+            lines.append(f"{head} {'—':>11} {'—':>8}  {r['reason']}")
+            continue
+        over = "EXCEEDS: " + bands(r["exceeds_limit_hz"]) if r["exceeds_limit_hz"] else "within"
+        if r.get("parallel"):
+            over += f" (parallel to {r['test_output']}: the same axis at another point)"
+        lines.append(f"{head} {r['peak_ratio']:>11.4g} {r['peak_ratio_freq_hz']:>8.2f}  {over}")
+    worst = [r for r in ratios if not r["zero_by_symmetry"] and not r.get("parallel")]
+    if worst:
+        w = max(worst, key=lambda r: r["peak_ratio"])
+        verdict = "above" if w["peak_ratio"] > limit else "within"
+        lines.append(
+            f"worst: |{w['cross_output']}|/|{w['test_output']}| under {w['input']} = {w['peak_ratio']:.4g} at "
+            f"{w['peak_ratio_freq_hz']:.2f} Hz, {verdict} the limit {limit:g} (cross axes only)"
+        )
+    return lines
