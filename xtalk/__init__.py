@@ -82,6 +82,7 @@ imports only from its own layer or a lower one:
   - ``caseplots``: figures of any machine: every sensor under one drive, modes by motion.
   - ``document``: the format-neutral blocks of a report (text, tables, figures, sections).
   - ``sections``: the sections of the case and paper reports.
+  - ``casesections``: the report sections of any other machine, per drive and sensor.
   - ``html``: a report as one self-contained HTML page.
   - ``pdf``: a report as PDF (ReportLab).
   - ``report``: build the case and paper reports and write them (HTML and PDF).
@@ -148,6 +149,7 @@ _MODULES: dict[str, str] = {
     "verdict": "analysis.verdict",
     "virtualtest": "analysis.virtualtest",
     "caseplots": "output.caseplots",
+    "casesections": "output.casesections",
     "document": "output.document",
     "export": "output.export",
     "html": "output.html",

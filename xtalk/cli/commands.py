@@ -189,7 +189,8 @@ def cmd_crosstalk(args: argparse.Namespace) -> int:
     if not args.no_plots:
         from ..output import plots
 
-        files.append(plots.save(plots.crosstalk_figure(arrays["results"], c.heading), out / "crosstalk.png"))
+        fig = plots.crosstalk_figure(arrays["results"], c.heading, parallel=arrays["parallel"])
+        files.append(plots.save(fig, out / "crosstalk.png"))
     data["files"] = [str(f) for f in files]
     text = [
         f"case {c.name}: cross-axis ratio limit {data['limit']:g} (analysis.crosstalk_limit)",
@@ -576,7 +577,11 @@ def cmd_report(args: argparse.Namespace) -> int:
         **rep.data,
     }
     text = [f"wrote {html}", f"wrote {pdf}"]
-    text += [f"section {s.title!r} is empty: run with {s.needs}" for s in rep.sections if not s.available]
+    for s in rep.sections:
+        if not s.available and s.needs:
+            text.append(f"section {s.title!r} is empty: run with {s.needs}")
+        elif not s.available:  # left out for this case, not for want of an option: the section says why
+            text.append(f"section {s.title!r} is left out: {s.blocks[0].text if s.blocks else ''}")
     _emit(args, data, "\n".join(text))
     return 0
 

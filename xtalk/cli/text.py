@@ -23,7 +23,8 @@ def matrix_lines(m: dict) -> list[str]:
         return ["cross-talk matrix: no drive has a sensor on its axis (machine.drivers.<input>.sensor)"]
     units = sorted(set(m["units"]))
     width = max(12, *(len(o) + 2 for o in m["outputs"]))
-    head = f"{'drive':<8}" + "".join(f"{o:>{width}}" for o in m["outputs"])
+    drive = max(8, *(len(i) + 2 for i in m["inputs"]))
+    head = f"{'drive':<{drive}}" + "".join(f"{o:>{width}}" for o in m["outputs"])
     lines = [
         f"cross-talk matrix: peak response [{', '.join(units)}] at the drive level "
         f"(rows: drive; columns: each drive's own-axis sensor)",
@@ -31,7 +32,7 @@ def matrix_lines(m: dict) -> list[str]:
     ]
     for inp, row in zip(m["inputs"], m["value"], strict=True):
         cells = "".join(f"{ZERO_CELL if v is None else _number(v):>{width}}" for v in row)
-        lines.append(f"{inp:<8}{cells}")
+        lines.append(f"{inp:<{drive}}{cells}")
     if any(any(row) for row in m["zero_by_symmetry"]):
         lines.append(f"{ZERO_CELL}: no coupling, structurally zero by the machine's symmetry")
     return lines
@@ -47,14 +48,14 @@ def peak_lines(channels: list[dict]) -> list[str]:
 
     """
     width = max(12, *(len(c["output"]) for c in channels))
-    lines = [f"{'channel':<{width}} {'drive':<5} {'peak [Hz]':>10} {'peak':>13} unit"]
+    drive = max(5, *(len(c["input"]) for c in channels))
+    lines = [f"{'channel':<{width}} {'drive':<{drive}} {'peak [Hz]':>10} {'peak':>13} unit"]
     for c in channels:
+        head = f"{c['output']:<{width}} {c['input']:<{drive}}"
         if c["zero_by_symmetry"]:
-            lines.append(f"{c['output']:<{width}} {c['input']:<5} {'—':>10} {'—':>13}  {c['reason']}")
+            lines.append(f"{head} {'—':>10} {'—':>13}  {c['reason']}")
         else:
-            lines.append(
-                f"{c['output']:<{width}} {c['input']:<5} {c['freq_hz']:>10.2f} {c['value']:>13.4f} {c['unit']}"
-            )
+            lines.append(f"{head} {c['freq_hz']:>10.2f} {c['value']:>13.4f} {c['unit']}")
     return lines
 
 
@@ -78,11 +79,12 @@ def ratio_lines(ratios: list[dict], limit: float) -> list[str]:
         return ["no drive has a sensor on its axis and another sensor of the same unit to compare"]
     width = max(10, *(len(r["cross_output"]) for r in ratios))
     test = max(10, *(len(r["test_output"]) for r in ratios))
+    drive = max(5, *(len(r["input"]) for r in ratios))
     lines = [
-        f"{'drive':<6} {'test axis':<{test}} {'cross':<{width}} {'peak ratio':>11} {'at [Hz]':>8}  above the limit"
+        f"{'drive':<{drive}} {'test axis':<{test}} {'cross':<{width}} {'peak ratio':>11} {'at [Hz]':>8}  above the limit"
     ]
     for r in ratios:
-        head = f"{r['input']:<6} {r['test_output']:<{test}} {r['cross_output']:<{width}}"
+        head = f"{r['input']:<{drive}} {r['test_output']:<{test}} {r['cross_output']:<{width}}"
         if r["zero_by_symmetry"]:
             lines.append(f"{head} {'—':>11} {'—':>8}  {r['reason']}")
             continue

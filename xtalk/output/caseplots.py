@@ -7,6 +7,7 @@ Fig. 11/13/15); these two draw any case from its model alone. Nothing here compu
 
 from __future__ import annotations
 
+import textwrap
 from typing import Any
 
 import numpy as np
@@ -89,7 +90,7 @@ def drive_bode_figure(
     ph.set_xlabel("frequency [Hz]")
     for a in (mag, ph):
         a.grid(True, which="both", alpha=0.3)
-    return _finish(fig, new, f"Frequency response, drive {input_name} — {title}", fontsize=10)
+    return _finish(fig, new, _wrap(f"Frequency response, drive {input_name} — {title}", 95), fontsize=10)
 
 
 def participation_figure(modes: list[Mode], title: str, ax: Any = None) -> Figure:
@@ -128,4 +129,10 @@ def participation_figure(modes: list[Mode], title: str, ax: Any = None) -> Figur
     a.set_yticks(range(len(modes)), [f"{m.freq_hz:.1f} Hz, ζ={m.damping_ratio:.3f}" for m in modes], fontsize=8)
     a.set_xlabel("motion")
     fig.colorbar(image, ax=a, label="energy share [1]", shrink=0.8)
-    return _finish(fig, new, f"Modes by motion (energy shares) — {title}", fontsize=10)
+    width = int(12 * (1.0 + 0.75 * max(len(motions), 4)))  # characters of 10 pt text across the figure
+    return _finish(fig, new, _wrap(f"Modes by motion (energy shares) — {title}", width), fontsize=10)
+
+
+def _wrap(text: str, width: int) -> str:
+    """A long case heading over several lines, so a suptitle is not cut at the figure's edge."""
+    return "\n".join(textwrap.wrap(text, width))

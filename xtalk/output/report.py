@@ -36,6 +36,9 @@ from types import MappingProxyType
 
 from ..errors import InputError
 from ..machine.case import Case, load
+from ..machine.model import assemble, linearize
+from . import summary
+from .casesections import ANY_CASE_SECTIONS
 from .document import (
     Report,
     Section,
@@ -94,7 +97,11 @@ def _build(
 
 
 def case_report(case: Case, measured: Path | None = None, progress: Progress | None = None) -> Report:
-    """Build the report of one case (sections :data:`CASE_SECTIONS`).
+    """Build the report of one case.
+
+    The paper's two-axis layout gets :data:`CASE_SECTIONS`; any other machine
+    :data:`xtalk.output.casesections.ANY_CASE_SECTIONS` (the same sections per drive and sensor,
+    the paper-only parts left out).
 
     Parameters
     ----------
@@ -108,7 +115,9 @@ def case_report(case: Case, measured: Path | None = None, progress: Progress | N
     """
     _check_measured(measured)
     inp = Inputs(MappingProxyType({case.name: case}), measured)
-    return _build(case.label, f"xtalk report — case {case.name}: {case.heading}", inp, CASE_SECTIONS, progress, {})
+    paper_layout = summary.is_paper_layout(linearize(assemble(case)))
+    sections = CASE_SECTIONS if paper_layout else ANY_CASE_SECTIONS
+    return _build(case.label, f"xtalk report — case {case.name}: {case.heading}", inp, sections, progress, {})
 
 
 def paper_report(

@@ -339,7 +339,7 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
         }
         for ct in results
     ]
-    return data, {"results": results}
+    return data, {"results": results, "parallel": parallel}
 
 
 def modes_summary(model: Case | Plant) -> tuple[dict, dict]:
