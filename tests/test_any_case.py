@@ -329,6 +329,8 @@ def test_measurement_channels_are_checked_against_the_case(tmp_path, three_lin):
     signals = Signals.of(three_lin, "case three_axis")
     m = measurement.load(path, signals)
     assert m.channels == (("a_z_edge", "e_x"),) and m.units == ("(m/s^2)/V",)
+    frd = m.to_frd()
+    assert frd.output_labels == ["a_z_edge"] and frd.units == {"a_z_edge": "m/s^2", "e_x": "V"}
     bad = tmp_path / "bad.csv"
     bad.write_text("# units: (m/s^2)/V\nfreq_hz,a_v_edge/e_h:mag\n10,0.1\n20,0.2\n", encoding="utf-8")
     with pytest.raises(measurement.InputError, match=r"not a known channel of case three_axis.*a_z_side.*e_z"):

@@ -366,12 +366,13 @@ VALIDITY_FLANK = 0.017
 
 
 def _validity_freqs(inp: Inputs) -> tuple[float, ...]:
-    """The check's frequencies [Hz]: the coarse grid in the band, the peaks and their flanks."""
+    """The check's frequencies [Hz]: the coarse grid in the band, each sensor's peak under the first drive and its flanks."""
     c = inp.case
     bode, _ = inp.cached(f"bode:{c.name}", lambda: summary.bode(c))
     lo, hi = c["analysis.fmin"], c["analysis.fmax"]
     freqs = {f for f in VALIDITY_FREQS_HZ if lo <= f <= hi}
-    for p in bode["peaks"].values():
+    first = bode["channels"][0]["input"] if bode["channels"] else None  # the check drives the first input
+    for p in (c for c in bode["channels"] if c["input"] == first):
         if p["freq_hz"] is not None:
             for x in (1 - VALIDITY_FLANK, 1.0, 1 + VALIDITY_FLANK):
                 f = round(p["freq_hz"] * x, 1)
