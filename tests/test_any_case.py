@@ -431,5 +431,7 @@ def test_report_of_the_three_axis_case(capsys, tmp_path):
     assert summary["worst cross-axis ratio, e_x drive"].startswith(
         f"{w['peak_ratio']:.3g} (|{w['cross_output']}|/|{w['test_output']}|) at {w['peak_ratio_freq_hz']:.1f} Hz"
     )
+    modes = run_json(capsys, "modes", "--case", THREE, "--no-plots")["modes"]
+    assert summary["modes in the band (9)"].startswith(f"{modes[0]['freq_hz']:.1f} Hz {modes[0]['dominant']}, ")
     html = (tmp_path / "index.html").read_text(encoding="utf-8")
     assert "Fig. 11" not in html and "paper quotes" not in html and "pitch stiffness" not in html

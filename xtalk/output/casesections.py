@@ -88,7 +88,7 @@ def matrix_rows(m: Mapping) -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...
 
 
 def summary_section(inp: Inputs) -> Section:
-    """The ten-second summary: each drive's own-axis peak, its worst cross-axis ratio, the matrix, the diagnosis."""
+    """The ten-second summary: each drive's own-axis peak and worst cross-axis ratio, the modes, the matrix."""
     c = inp.case
     bode, arrays = _bode(inp)
     ct, _ = _crosstalk(inp)
@@ -104,6 +104,14 @@ def summary_section(inp: Inputs) -> Section:
         mine = [r for r in ct["ratios"] if r["input"] == i]
         if mine:
             rows.append((f"worst cross-axis ratio, {i} drive", _ratio(_worst(mine), ct["limit"], band)))
+    modes, _ = inp.cached(f"modes:{c.name}", lambda: summary.modes_summary(c))
+    in_band = [m for m in modes["modes"] if m["freq_hz"] <= band[1]]
+    rows.append(
+        (
+            f"modes in the band ({len(in_band)})",
+            ", ".join(f"{m['freq_hz']:.1f} Hz {m['dominant']}" for m in in_band) or "none",
+        )
+    )
     rows.append((f"linear model at the drive level e_d = {bode['drive_V']:g} V", "not checked: " + VALIDITY_SKIPPED))
     if inp.measured is None:
         rows.append(("diagnosis", "no measurement given: run with --measured FILE"))
@@ -215,7 +223,7 @@ def crosstalk_section(inp: Inputs) -> Section:
 def modes_section(inp: Inputs) -> Section:
     """Mode table with dominant motions, and the energy shares of every mode by motion."""
     c = inp.case
-    data, arrays = summary.modes_summary(c)
+    data, arrays = inp.cached(f"modes:{c.name}", lambda: summary.modes_summary(c))
     rows = []
     for m in data["modes"]:
         shares = ", ".join(f"{k} {v:.2f}" for k, v in sorted(m["energy"].items(), key=lambda kv: -kv[1]) if v > 0.02)
