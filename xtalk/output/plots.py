@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, structural_zeros
+from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, sensors, structural_zeros
 from ..analysis.modes import Mode
 from ..machine.model import Linear, Plant
 
@@ -94,10 +94,10 @@ def bode_figure(
     omega: np.ndarray,
     response: np.ndarray,
     title: str,
-    outputs: tuple[str, ...] = ("a_h_center", "a_v_edge"),
+    outputs: tuple[str, ...] | None = None,
     ax: Any = None,
 ) -> Figure:
-    """Bode magnitude and phase of each acceleration output for both drive inputs.
+    """Bode magnitude and phase of each sensor output for every drive input (a grid).
 
     Parameters
     ----------
@@ -109,8 +109,8 @@ def bode_figure(
         FRF on ``omega``, shape (n_omega, n_outputs, n_inputs) (:func:`xtalk.analysis.frequency.frf`).
     title : str
         Figure title.
-    outputs : tuple of str
-        Outputs to draw.
+    outputs : tuple of str, optional
+        Outputs to draw; default the model's sensors (``a_h_center``, ``a_v_edge`` on the paper's table).
     ax : array of matplotlib Axes, optional
         2 * len(outputs) x n_inputs axes (magnitude and phase rows per output); default a new figure.
 
@@ -125,6 +125,7 @@ def bode_figure(
     "curve" would be rounding noise near -250 dB); its panels say so instead.
 
     """
+    outputs = sensors(lin) if outputs is None else outputs
     f = omega / (2 * np.pi)
     zero = structural_zeros(lin, response)
     fig, axes, new = _panels(
@@ -141,7 +142,8 @@ def bode_figure(
                 mag.semilogx(f, 20 * np.log10(np.maximum(np.abs(h), 1e-300)))
                 ph.semilogx(f, np.degrees(np.unwrap(np.angle(h))))
             mag.set_xscale("log")
-            mag.set_ylabel("|G| [dB re (m/s²)/V]")
+            unit = lin.output_units[lin.output(out)].replace("^2", "²")
+            mag.set_ylabel(f"|G| [dB re {f'({unit})' if '/' in unit else unit}/V]")
             ph.set_ylabel("phase [deg]")
             mag.set_title(f"G['{out}', '{inp}']", fontsize=9)
             for ax in (mag, ph):
