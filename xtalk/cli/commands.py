@@ -169,7 +169,7 @@ def cmd_bode(args: argparse.Namespace) -> int:
     text = [
         f"case {c.name}: {c.heading}",
         f"drive e_d = {data['drive_V']:g} V (sine), band {data['band_hz'][0]:g}-{data['band_hz'][1]:g} Hz",
-        *matrix_lines(data["crosstalk_matrix"]),
+        *matrix_lines(data["crosstalk_matrix"], [ch["output"] for ch in data["channels"]]),
         "",
         *peak_lines(data["channels"]),
     ]

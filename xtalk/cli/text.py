@@ -10,15 +10,19 @@ def _number(value: float) -> str:
     return f"{value:.4g}"
 
 
-def matrix_lines(m: dict) -> list[str]:
+def matrix_lines(m: dict, sensors: list[str] | tuple[str, ...] = ()) -> list[str]:
     """The cross-talk matrix of ``xtalk bode``: rows drives, columns each drive's own-axis sensor.
 
     Parameters
     ----------
     m : dict
         The ``crosstalk_matrix`` of :func:`xtalk.output.summary.bode`.
+    sensors : sequence of str
+        Every sensor of the model; those outside the matrix are named under it (their couplings,
+        e.g. an edge sensor's, are in the peak table).
 
     """
+    extra = [o for o in dict.fromkeys(sensors) if o not in m["outputs"]]
     if not m["outputs"]:
         return ["cross-talk matrix: no drive has a sensor on its axis (machine.drivers.<input>.sensor)"]
     units = sorted(set(m["units"]))
@@ -35,6 +39,8 @@ def matrix_lines(m: dict) -> list[str]:
         lines.append(f"{inp:<{drive}}{cells}")
     if any(any(row) for row in m["zero_by_symmetry"]):
         lines.append(f"{ZERO_CELL}: no coupling, structurally zero by the machine's symmetry")
+    if extra:
+        lines.append(f"other sensors ({', '.join(extra)}): in the peak table below; cross-axis ratios: xtalk crosstalk")
     return lines
 
 
