@@ -176,8 +176,14 @@ def _api_peaks(c: case.Case) -> dict[tuple[str, str], frequency.Peak]:
 # ------------------------------------------------------------------------------------------------ cases, info
 
 
-def test_cases_lists_the_machine_of_every_case(capsys, one_axis):
-    data = run_json(capsys, "cases", "--cases-dir", str(one_axis.parent))
+def test_cases_lists_the_machine_of_every_case(capsys, one_axis, tmp_path):
+    folder = tmp_path / "cases"
+    folder.mkdir()
+    (folder / "one_axis.toml").write_text(one_axis.read_text(encoding="utf-8"), encoding="utf-8")
+    (folder / "broken.toml").write_text(
+        'title = "extends a case that is not there"\nextends = "nope"\n', encoding="utf-8"
+    )
+    data = run_json(capsys, "cases", "--cases-dir", str(folder))
     kinds = {c["name"]: c["machine"] for c in data["cases"]}
     assert kinds[THREE] == {
         "space": "spatial",
@@ -187,8 +193,10 @@ def test_cases_lists_the_machine_of_every_case(capsys, one_axis):
     }
     assert kinds["basic"]["space"] == "planar" and kinds["basic"]["inputs"] == ["e_h", "e_v"]
     assert kinds["one_axis"]["inputs"] == ["e_drive"] and kinds["one_axis"]["sensors"] == ["a_top", "a_corner"]
-    code, out, _ = run(capsys, "cases")
+    assert kinds["broken"] is None  # listed all the same; info --case says what is wrong
+    code, out, _ = run(capsys, "cases", "--cases-dir", str(folder))
     assert code == 0 and "machine: spatial, 4 bodies, drives e_x e_y e_z, 5 sensors" in out
+    assert "machine: does not load: see xtalk info --case broken" in out
 
 
 def test_info_describes_any_machine_without_paper_keys(capsys, one_axis):
