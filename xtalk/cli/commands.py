@@ -22,7 +22,7 @@ from .common import (
     _run_info,
     _seed,
 )
-from .text import matrix_lines, peak_lines, ratio_lines
+from .text import counts, key_lines, matrix_lines, peak_lines, ratio_lines
 
 
 def _machine_kind(name: str, cases_dir) -> dict | None:
@@ -75,31 +75,13 @@ def cmd_cases(args: argparse.Namespace) -> int:
     return 0
 
 
-def _key_lines(c) -> list[str]:
-    """Every key of a case (schema keys first, then those its files declare) with unit and meaning."""
-    from ..machine import case
-
-    keys = [k for k in case.SCHEMA if k in c.values] + [k for k in c.values if k not in case.SCHEMA]
-    lines = []
-    for key in keys:
-        v = c.values[key]
-        if key.startswith("effects.") and key.count(".") == 1:  # the marker of a switched-on effect
-            unit, doc = "-", f"switches on the effect {key.split('.')[1]} (xtalk effects)"
-        elif key in case.SCHEMA or key.startswith("effects."):
-            unit, doc = c.spec(key).unit, c.spec(key).doc
-        else:
-            unit, doc = c.spec(key).unit, f"declared by {Path(v.file).name} for its [machine]: {v.source}"
-        lines.append(f"{key:<34} [{unit or '-'}] {doc}")
-    return lines
-
-
 def cmd_info(args: argparse.Namespace) -> int:
     """Print parameters, sources and derived quantities."""
     from ..output import summary
 
     c = _load(args)
     if args.keys:
-        print("\n".join(_key_lines(c)))
+        print("\n".join(key_lines(c)))
         return 0
     data = summary.info(c)
     m = data["machine"]
@@ -109,7 +91,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         f"machine: {m['space']}, {len(m['coordinates'])} coordinates ({', '.join(d['name'] for d in m['coordinates'])})",
         *[f"  body {b['name']}: {b['mass_kg']:.4g} kg, coordinates {', '.join(b['coordinates'])}" for b in m["bodies"]],
         f"  films: {len(m['films'])} opposed pairs in groups "
-        + ", ".join(f"{g} ({n})" for g, n in _counts(f["group"] for f in m["films"]).items()),
+        + ", ".join(f"{g} ({n})" for g, n in counts(f["group"] for f in m["films"]).items()),
         f"  sensors: {', '.join(s['output'] + ' (' + s['quantity'] + ')' for s in m['sensors'])}",
     ]
     for name, f in data["pads"].items():
@@ -129,13 +111,6 @@ def cmd_info(args: argparse.Namespace) -> int:
         lines.append(f"{key:<34} {value:>14} {p['unit']:<8} {p['source']}")
     _emit(args, data, "\n".join(lines))
     return 0
-
-
-def _counts(items) -> dict[str, int]:
-    out: dict[str, int] = {}
-    for item in items:
-        out[item] = out.get(item, 0) + 1
-    return out
 
 
 def cmd_bode(args: argparse.Namespace) -> int:

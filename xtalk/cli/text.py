@@ -1,6 +1,13 @@
-"""The text tables the commands print, from their JSON contracts (any case, any machine)."""
+"""The text tables the commands print (bode, crosstalk, info --keys), for any case and any machine."""
 
 from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..machine.case import Case
 
 #: What a structurally zero cell of the cross-talk matrix shows (the peak table says why in words).
 ZERO_CELL = "—"
@@ -107,3 +114,36 @@ def ratio_lines(ratios: list[dict], limit: float) -> list[str]:
             f"{w['peak_ratio_freq_hz']:.2f} Hz, {verdict} the limit {limit:g} (cross axes only)"
         )
     return lines
+
+
+def key_lines(c: Case) -> list[str]:
+    """``xtalk info --keys``: every key of a case (schema keys first, then those its files declare), unit, meaning.
+
+    Parameters
+    ----------
+    c : Case
+        The case.
+
+    """
+    from ..machine import case
+
+    keys = [k for k in case.SCHEMA if k in c.values] + [k for k in c.values if k not in case.SCHEMA]
+    lines = []
+    for key in keys:
+        v = c.values[key]
+        if key.startswith("effects.") and key.count(".") == 1:  # the marker of a switched-on effect
+            unit, doc = "-", f"switches on the effect {key.split('.')[1]} (xtalk effects)"
+        elif key in case.SCHEMA or key.startswith("effects."):
+            unit, doc = c.spec(key).unit, c.spec(key).doc
+        else:
+            unit, doc = c.spec(key).unit, f"declared by {Path(v.file).name} for its [machine]: {v.source}"
+        lines.append(f"{key:<34} [{unit or '-'}] {doc}")
+    return lines
+
+
+def counts(items: Iterable[str]) -> dict[str, int]:
+    """How often each item occurs, in order of first occurrence."""
+    out: dict[str, int] = {}
+    for item in items:
+        out[item] = out.get(item, 0) + 1
+    return out
