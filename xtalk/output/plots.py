@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, structural_zeros
+from ..analysis.frequency import ZERO_REASON, CrossTalk, Peak, sensors, structural_zeros
 from ..analysis.modes import Mode
 from ..machine.model import Linear, Plant
 
@@ -28,6 +28,7 @@ __all__ = [
     "bode_figure",
     "crosstalk_figure",
     "diagnosis_figure",
+    "has_paper_outline",
     "mode_shape_figure",
     "modes_figure",
     "paper_figure",
@@ -93,10 +94,10 @@ def bode_figure(
     omega: np.ndarray,
     response: np.ndarray,
     title: str,
-    outputs: tuple[str, ...] = ("a_h_center", "a_v_edge"),
+    outputs: tuple[str, ...] | None = None,
     ax: Any = None,
 ) -> Figure:
-    """Bode magnitude and phase of each acceleration output for both drive inputs.
+    """Bode magnitude and phase of each sensor output for every drive input (a grid).
 
     Parameters
     ----------
@@ -108,8 +109,8 @@ def bode_figure(
         FRF on ``omega``, shape (n_omega, n_outputs, n_inputs) (:func:`xtalk.analysis.frequency.frf`).
     title : str
         Figure title.
-    outputs : tuple of str
-        Outputs to draw.
+    outputs : tuple of str, optional
+        Outputs to draw; default the model's sensors (``a_h_center``, ``a_v_edge`` on the paper's table).
     ax : array of matplotlib Axes, optional
         2 * len(outputs) x n_inputs axes (magnitude and phase rows per output); default a new figure.
 
@@ -124,6 +125,7 @@ def bode_figure(
     "curve" would be rounding noise near -250 dB); its panels say so instead.
 
     """
+    outputs = sensors(lin) if outputs is None else outputs
     f = omega / (2 * np.pi)
     zero = structural_zeros(lin, response)
     fig, axes, new = _panels(
@@ -140,7 +142,8 @@ def bode_figure(
                 mag.semilogx(f, 20 * np.log10(np.maximum(np.abs(h), 1e-300)))
                 ph.semilogx(f, np.degrees(np.unwrap(np.angle(h))))
             mag.set_xscale("log")
-            mag.set_ylabel("|G| [dB re (m/s²)/V]")
+            unit = lin.output_units[lin.output(out)].replace("^2", "²")
+            mag.set_ylabel(f"|G| [dB re {f'({unit})' if '/' in unit else unit}/V]")
             ph.set_ylabel("phase [deg]")
             mag.set_title(f"G['{out}', '{inp}']", fontsize=9)
             for ax in (mag, ph):
@@ -226,17 +229,25 @@ def paper_figure(
     return _finish(fig, new)
 
 
-def crosstalk_figure(results: list[CrossTalk], title: str, ax: Any = None) -> Figure:
+def crosstalk_figure(
+    results: list[CrossTalk], title: str, ax: Any = None, parallel: frozenset | set = frozenset()
+) -> Figure:
     """Cross-talk transfer function magnitude and cross-axis ratio vs frequency, with the limit.
+
+    One column per drive; every cross sensor of that drive is a curve in its column (the paper's
+    table has one per drive).
 
     Parameters
     ----------
     results : list of CrossTalk
-        One per drive axis (:func:`xtalk.analysis.frequency.crosstalk`).
+        Per drive and cross sensor (:func:`xtalk.analysis.frequency.crosstalk_all`).
     title : str
         Figure title.
     ax : array of matplotlib Axes, optional
-        2 x len(results) axes; default a new figure.
+        2 x (number of drives) axes; default a new figure.
+    parallel : set of (str, str), optional
+        (test sensor, cross sensor) pairs along the same direction (the same axis at another point,
+        :func:`xtalk.output.summary.crosstalk_summary`): drawn dashed and labelled so.
 
     Returns
     -------
@@ -244,34 +255,74 @@ def crosstalk_figure(results: list[CrossTalk], title: str, ax: Any = None) -> Fi
         The figure.
 
     """
-    fig, axes, new = _panels(ax, 2, len(results), sharex=True, figsize=(4.5 * len(results), 6))
-    for j, ct in enumerate(results):
-        f = ct.omega / (2 * np.pi)
-        axes[0, j].set_ylabel(f"|{ct.cross_output} / {ct.input}| [(m/s²)/V]")
-        axes[0, j].set_title(f"cross-talk of drive {ct.input}", fontsize=10)
+    by_input: dict[str, list[CrossTalk]] = {}
+    for ct in results:
+        by_input.setdefault(ct.input, []).append(ct)
+    n = max(len(by_input), 1)
+    fig, axes, new = _panels(ax, 2, n, sharex=True, figsize=(4.5 * n, 6))
+    for j, (inp, group) in enumerate(by_input.items()):
+        f = group[0].omega / (2 * np.pi)
+        shown = [ct for ct in group if not ct.zero_by_symmetry]
+        cross = ", ".join(ct.cross_output for ct in group)
+        axes[0, j].set_ylabel(f"|{cross if len(group) == 1 else 'cross sensor'} / {inp}| [(m/s²)/V]")
+        axes[0, j].set_title(f"cross-talk of drive {inp}", fontsize=10)
         axes[1, j].set_ylabel("cross-axis ratio [1]")
         axes[1, j].set_xlabel("frequency [Hz]")
-        if ct.zero_by_symmetry:  # no curve of rounding noise, no "worst ratio 3e-12"
-            for ax in axes[:, j]:
-                _zero_note(ax)
-                ax.set_xlim(f[0], f[-1])
+        if not shown:  # no curve of rounding noise, no "worst ratio 3e-12"
+            for a in axes[:, j]:
+                _zero_note(a)
+                a.set_xlim(f[0], f[-1])
             continue
-        axes[0, j].semilogy(f, np.abs(ct.transfer))
-        axes[1, j].semilogy(f, ct.ratio, label=f"|{ct.cross_output}| / |{ct.test_output}|")
-        axes[1, j].axhline(ct.limit, color="r", ls="--", label=f"limit {ct.limit:g}")
-        k = ct.peak_index
-        axes[1, j].plot(f[k], ct.ratio[k], "ko")
+        for ct in shown:
+            same = (ct.test_output, ct.cross_output) in parallel
+            label = f"|{ct.cross_output}| / |{ct.test_output}|" + (" (same axis)" if same else "")
+            style = ":" if same else "-"
+            axes[0, j].semilogy(f, np.abs(ct.transfer), style, label=ct.cross_output)
+            axes[1, j].semilogy(f, ct.ratio, style, label=label)
+        axes[1, j].axhline(group[0].limit, color="r", ls="--", label=f"limit {group[0].limit:g}")
+        cross = [ct for ct in shown if (ct.test_output, ct.cross_output) not in parallel]
+        worst = max(cross or shown, key=lambda ct: float(ct.ratio[ct.peak_index]))
+        k = worst.peak_index
+        axes[1, j].plot(f[k], worst.ratio[k], "ko")
         axes[1, j].annotate(
-            f"{ct.ratio[k]:.3g} at {f[k]:.1f} Hz",
-            (f[k], ct.ratio[k]),
+            f"{worst.ratio[k]:.3g} at {f[k]:.1f} Hz",
+            (f[k], worst.ratio[k]),
             textcoords="offset points",
             xytext=(6, -12),
             fontsize=8,
         )
-        axes[1, j].legend(fontsize=8)
+        zero = [ct.cross_output for ct in group if ct.zero_by_symmetry]
+        if zero:
+            axes[0, j].text(0.02, 0.02, f"{', '.join(zero)}: {ZERO_REASON}", transform=axes[0, j].transAxes, fontsize=7)
+        if len(shown) > 1:
+            axes[0, j].legend(fontsize=7)
+        axes[1, j].legend(fontsize=7 if len(shown) > 1 else 8)
         for a in axes[:, j]:
             a.grid(True, which="both", alpha=0.3)
     return _finish(fig, new, f"Cross-talk — {title}")
+
+
+#: Coordinates and keys the paper table's outline drawing needs (:func:`shape_axes`).
+_OUTLINE_DOFS = ("x_t", "z_t", "theta_t", "x_h", "z_v")
+_OUTLINE_KEYS = ("table.half_length", "table.top_height", "geometry.force_height", "geometry.force_line_shift")
+
+
+def has_paper_outline(plant: Plant) -> bool:
+    """True if the plant is the paper's two-axis layout, whose deformed-shape drawing applies.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+
+    Returns
+    -------
+    bool
+        Whether :func:`modes_figure` can draw it (coordinates ``x_t``, ``z_t``, ``theta_t``,
+        ``x_h``, ``z_v`` and the table's outline keys); other machines get
+        :func:`xtalk.output.caseplots.participation_figure`.
+    """
+    return set(_OUTLINE_DOFS) <= set(plant.dofs) and all(k in plant.case.values for k in _OUTLINE_KEYS)
 
 
 def _outline(ax, plant: Plant, q: np.ndarray, scale: float, style: dict) -> None:

@@ -1,0 +1,149 @@
+"""The text tables the commands print (bode, crosstalk, info --keys), for any case and any machine."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..machine.case import Case
+
+#: What a structurally zero cell of the cross-talk matrix shows (the peak table says why in words).
+ZERO_CELL = "—"
+
+
+def _number(value: float) -> str:
+    return f"{value:.4g}"
+
+
+def matrix_lines(m: dict, sensors: list[str] | tuple[str, ...] = ()) -> list[str]:
+    """The cross-talk matrix of ``xtalk bode``: rows drives, columns each drive's own-axis sensor.
+
+    Parameters
+    ----------
+    m : dict
+        The ``crosstalk_matrix`` of :func:`xtalk.output.summary.bode`.
+    sensors : sequence of str
+        Every sensor of the model; those outside the matrix are named under it (their couplings,
+        e.g. an edge sensor's, are in the peak table).
+
+    """
+    extra = [o for o in dict.fromkeys(sensors) if o not in m["outputs"]]
+    if not m["outputs"]:
+        return ["cross-talk matrix: no drive has a sensor on its axis (machine.drivers.<input>.sensor)"]
+    units = sorted(set(m["units"]))
+    width = max(12, *(len(o) + 2 for o in m["outputs"]))
+    drive = max(8, *(len(i) + 2 for i in m["inputs"]))
+    head = f"{'drive':<{drive}}" + "".join(f"{o:>{width}}" for o in m["outputs"])
+    lines = [
+        f"cross-talk matrix: peak response [{', '.join(units)}] at the drive level "
+        f"(rows: drive; columns: each drive's own-axis sensor)",
+        head,
+    ]
+    for inp, row in zip(m["inputs"], m["value"], strict=True):
+        cells = "".join(f"{ZERO_CELL if v is None else _number(v):>{width}}" for v in row)
+        lines.append(f"{inp:<{drive}}{cells}")
+    if any(any(row) for row in m["zero_by_symmetry"]):
+        lines.append(f"{ZERO_CELL}: no coupling, structurally zero by the machine's symmetry")
+    if extra:
+        lines.append(f"other sensors ({', '.join(extra)}): in the peak table below; cross-axis ratios: xtalk crosstalk")
+    return lines
+
+
+def peak_lines(channels: list[dict]) -> list[str]:
+    """Peak table of ``xtalk bode``: every sensor under every drive, in drive order.
+
+    Parameters
+    ----------
+    channels : list of dict
+        The ``channels`` of :func:`xtalk.output.summary.bode`.
+
+    """
+    width = max(12, *(len(c["output"]) for c in channels))
+    drive = max(5, *(len(c["input"]) for c in channels))
+    lines = [f"{'channel':<{width}} {'drive':<{drive}} {'peak [Hz]':>10} {'peak':>13} unit"]
+    for c in channels:
+        head = f"{c['output']:<{width}} {c['input']:<{drive}}"
+        if c["zero_by_symmetry"]:
+            lines.append(f"{head} {'—':>10} {'—':>13}  {c['reason']}")
+        else:
+            lines.append(f"{head} {c['freq_hz']:>10.2f} {c['value']:>13.4f} {c['unit']}")
+    return lines
+
+
+def bands(bands: list) -> str:
+    """Frequency bands [Hz] as text, ``no band`` if there is none."""
+    return ", ".join(f"{a:.1f}-{b:.1f} Hz" for a, b in bands) if bands else "no band"
+
+
+def ratio_lines(ratios: list[dict], limit: float) -> list[str]:
+    """Cross-talk table of ``xtalk crosstalk``: every drive against every other sensor of its unit.
+
+    Parameters
+    ----------
+    ratios : list of dict
+        The ``ratios`` of :func:`xtalk.output.summary.crosstalk_summary`.
+    limit : float
+        The cross-axis ratio limit [1].
+
+    """
+    if not ratios:
+        return ["no drive has a sensor on its axis and another sensor of the same unit to compare"]
+    width = max(10, *(len(r["cross_output"]) for r in ratios))
+    test = max(10, *(len(r["test_output"]) for r in ratios))
+    drive = max(5, *(len(r["input"]) for r in ratios))
+    lines = [
+        f"{'drive':<{drive}} {'test axis':<{test}} {'cross':<{width}} {'peak ratio':>11} {'at [Hz]':>8}  above the limit"
+    ]
+    for r in ratios:
+        head = f"{r['input']:<{drive}} {r['test_output']:<{test}} {r['cross_output']:<{width}}"
+        if r["zero_by_symmetry"]:
+            lines.append(f"{head} {'—':>11} {'—':>8}  {r['reason']}")
+            continue
+        over = "EXCEEDS: " + bands(r["exceeds_limit_hz"]) if r["exceeds_limit_hz"] else "within"
+        if r.get("parallel"):
+            over += f" (parallel to {r['test_output']}: the same axis at another point)"
+        lines.append(f"{head} {r['peak_ratio']:>11.4g} {r['peak_ratio_freq_hz']:>8.2f}  {over}")
+    worst = [r for r in ratios if not r["zero_by_symmetry"] and not r.get("parallel")]
+    if worst:
+        w = max(worst, key=lambda r: r["peak_ratio"])
+        verdict = "above" if w["peak_ratio"] > limit else "within"
+        lines.append(
+            f"worst: |{w['cross_output']}|/|{w['test_output']}| under {w['input']} = {w['peak_ratio']:.4g} at "
+            f"{w['peak_ratio_freq_hz']:.2f} Hz, {verdict} the limit {limit:g} (cross axes only)"
+        )
+    return lines
+
+
+def key_lines(c: Case) -> list[str]:
+    """``xtalk info --keys``: every key of a case (schema keys first, then those its files declare), unit, meaning.
+
+    Parameters
+    ----------
+    c : Case
+        The case.
+
+    """
+    from ..machine import case
+
+    keys = [k for k in case.SCHEMA if k in c.values] + [k for k in c.values if k not in case.SCHEMA]
+    lines = []
+    for key in keys:
+        v = c.values[key]
+        if key.startswith("effects.") and key.count(".") == 1:  # the marker of a switched-on effect
+            unit, doc = "-", f"switches on the effect {key.split('.')[1]} (xtalk effects)"
+        elif key in case.SCHEMA or key.startswith("effects."):
+            unit, doc = c.spec(key).unit, c.spec(key).doc
+        else:
+            unit, doc = c.spec(key).unit, f"declared by {Path(v.file).name} for its [machine]: {v.source}"
+        lines.append(f"{key:<34} [{unit or '-'}] {doc}")
+    return lines
+
+
+def counts(items: Iterable[str]) -> dict[str, int]:
+    """How often each item occurs, in order of first occurrence."""
+    out: dict[str, int] = {}
+    for item in items:
+        out[item] = out.get(item, 0) + 1
+    return out
