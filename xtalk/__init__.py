@@ -39,6 +39,7 @@ imports only from its own layer or a lower one:
   - ``bearing``: Eq. (2) film load, stiffness, squeeze damping.
   - ``topology``: the machine description of a case (bodies, films, springs, drivers, sensors).
   - ``model``: assembly, nonlinear right-hand side, linearisation.
+  - ``batchmodel``: the linear models of many parameter points at once (batched assembly).
   - ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
   - ``validate``: a case whose values make the model non-finite, with the keys responsible.
 
@@ -46,6 +47,7 @@ imports only from its own layer or a lower one:
 
   - ``measurement``: measured FRFs: the ``Measurement`` type, CSV, ``load``, ``Measurement.to_frd``.
   - ``uff``: measured FRFs as UFF data-sets 58 / 58b.
+  - ``signals``: the signal names (and units) a measurement of a case may use.
   - ``paper``: the paper's published tables.
   - ``chunks``: the chunk store that lets a long study resume.
 
@@ -78,8 +80,10 @@ imports only from its own layer or a lower one:
   - ``export``: the linear model for MATLAB / Rattlesnake, the FRF as CSV.
   - ``plots``: figures (optional ``ax``, return the figure, never change the backend).
   - ``studyplots``: figures of the nonlinear check and the parameter studies.
+  - ``caseplots``: figures of any machine: every sensor under one drive, modes by motion.
   - ``document``: the format-neutral blocks of a report (text, tables, figures, sections).
   - ``sections``: the sections of the case and paper reports.
+  - ``casesections``: the report sections of any other machine, per drive and sensor.
   - ``html``: a report as one self-contained HTML page.
   - ``pdf``: a report as PDF (ReportLab).
   - ``report``: build the case and paper reports and write them (HTML and PDF).
@@ -113,6 +117,7 @@ _LAYERS = ("machine", "io", "analysis", "output", "cli")
 #: Short name -> module under the package; ``xtalk.<short name>`` imports it on first access.
 _MODULES: dict[str, str] = {
     "errors": "errors",
+    "batchmodel": "machine.batchmodel",
     "bearing": "machine.bearing",
     "case": "machine.case",
     "convert": "machine.convert",
@@ -123,6 +128,7 @@ _MODULES: dict[str, str] = {
     "chunks": "io.chunks",
     "measurement": "io.measurement",
     "paper": "io.paper",
+    "signals": "io.signals",
     "uff": "io.uff",
     "batch": "analysis.batch",
     "budget": "analysis.budget",
@@ -144,6 +150,8 @@ _MODULES: dict[str, str] = {
     "timedomain": "analysis.timedomain",
     "verdict": "analysis.verdict",
     "virtualtest": "analysis.virtualtest",
+    "caseplots": "output.caseplots",
+    "casesections": "output.casesections",
     "document": "output.document",
     "export": "output.export",
     "html": "output.html",
