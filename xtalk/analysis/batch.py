@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import InputError
 from ..machine.case import Case
 from ..machine.model import Linear, assemble, linearize
-from .frequency import MODAL_COND_LIMIT, frf, grid, peaks
+from .frequency import MODAL_COND_LIMIT, axis_sensor, frf, grid, peaks, sensors
 
 __all__ = [
     "CHANNELS",
@@ -45,12 +45,17 @@ __all__ = [
     "METRICS",
     "MICRO_BATCH",
     "N_MODES",
+    "OSCILLATORY_TOL",
+    "MetricLayout",
     "build",
     "check_scheduler",
     "chunk_size",
     "evaluate",
     "frf_batch",
     "frf_study",
+    "hz_name",
+    "layout",
+    "metric_layout",
     "study_scale",
 ]
 
@@ -66,6 +71,9 @@ CHANNELS = (
 
 #: Number of lowest natural frequencies reported per point.
 N_MODES = 3
+
+#: A pole counts as oscillatory when its imaginary part exceeds this fraction of its modulus [1].
+OSCILLATORY_TOL = 1e-9
 
 
 #: Every per-point metric: name -> (unit, meaning). The table columns of a sweep and of a Monte Carlo run.
@@ -87,6 +95,133 @@ METRICS: dict[str, tuple[str, str]] = {
         for k in range(N_MODES)
     },
 }
+
+
+def _modes(n: int = N_MODES) -> dict[str, tuple[str, str]]:
+    return {
+        f"mode{k + 1}_hz": ("Hz", f"natural frequency |lambda|/2pi of the {k + 1}. lowest oscillatory mode")
+        for k in range(n)
+    }
+
+
+#: Unit suffix of a peak metric's name by the sensor's unit.
+_SUFFIX = {"m/s^2": "mps2", "m/s": "mps", "m": "m"}
+
+
+@dataclass(frozen=True)
+class MetricLayout:
+    """Which per-point metrics a study of one machine computes, and from which channels.
+
+    The paper's two-axis table keeps its names (:data:`CHANNELS`, :data:`METRICS`); any other
+    machine gets one peak pair per (input, sensor), ``peak_hz[a_z_edge/e_x]`` and
+    ``peak_mps2[a_z_edge/e_x]`` (``peak_mps``, ``peak_m`` for velocity and displacement
+    sensors), and per drive with a sensor on its axis the worst cross-axis ratio over every
+    other sensor of that unit, ``ratio_peak[e_x]`` and ``ratio_peak_hz[e_x]``.
+
+    Attributes
+    ----------
+    channels : tuple of (str, str, str, str)
+        (peak frequency metric, peak amplitude metric, output, input) per channel.
+    ratios : tuple of (str, int, tuple of int)
+        (ratio metric, index of the drive's own-axis channel, indices of its cross channels).
+    metrics : dict
+        Metric name -> (unit, meaning), in table order.
+    curves : tuple of (str, str)
+        Monte Carlo envelope curves (name, unit): every channel of the first drive, then its
+        cross-axis ratio (none without a sensor on its axis).
+    paper : bool
+        True for the paper table's layout (its metric names).
+    objective : str
+        Default objective of a design: the paper's cross-talk peak ``v_peak_mps2``, else the
+        first drive's worst cross-axis ratio (or, without one, its first peak).
+    sensitivity : tuple of str
+        Metrics whose Monte Carlo sensitivity indices are computed.
+
+    """
+
+    channels: tuple[tuple[str, str, str, str], ...]
+    ratios: tuple[tuple[str, int, tuple[int, ...]], ...]
+    metrics: dict[str, tuple[str, str]]
+    curves: tuple[tuple[str, str], ...]
+    paper: bool
+    objective: str
+    sensitivity: tuple[str, ...]
+
+    def curve_data(self, mag: np.ndarray) -> np.ndarray:
+        """Envelope curves per point from |H| of the channels (P, K, m): shape (P, C, K)."""
+        n_first = sum(1 for _, _, _, i in self.channels if i == self.channels[0][3])
+        parts = [mag[:, :, j] for j in range(n_first)]
+        if len(self.curves) > n_first:
+            _, test, cross = self.ratios[0]
+            parts.append(mag[:, :, list(cross)].max(axis=2) / np.maximum(mag[:, :, test], np.finfo(float).tiny))
+        return np.stack(parts, axis=1)
+
+
+def _is_paper(lin: Linear) -> bool:
+    """The paper table's drives and sensors (as ``summary.is_paper_layout``, which sits a layer up)."""
+    return lin.inputs[:2] == ("e_h", "e_v") and {"a_h_center", "a_v_edge"} <= set(lin.outputs)
+
+
+def metric_layout(lin: Linear) -> MetricLayout:
+    """The metrics of a study of this model's machine (see :class:`MetricLayout`).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model of the study's case.
+
+    """
+    if _is_paper(lin):
+        chans = tuple((f"{p}_peak_hz", f"{p}_peak_mps2", o, i) for p, o, i in CHANNELS)
+        ratios = (("ratio_peak", 0, (1,)), ("vd_ratio_peak", 3, (2,)))
+        curves = (("a_h_center/e_h", "(m/s^2)/V"), ("a_v_edge/e_h", "(m/s^2)/V"), ("ratio", "1"))
+        sens = ("v_peak_mps2", "v_peak_hz", "ratio_peak", "h_peak_mps2")
+        return MetricLayout(chans, ratios, dict(METRICS), curves, True, "v_peak_mps2", sens)
+    names = sensors(lin)
+    unit = {o: lin.output_units[lin.output(o)] for o in names}
+    chans, metrics, ratios = [], {}, []
+    for i in lin.inputs:
+        for o in names:
+            hz, amp = f"peak_hz[{o}/{i}]", f"peak_{_SUFFIX.get(unit[o], 'amp')}[{o}/{i}]"
+            metrics[hz] = ("Hz", f"peak frequency of {o} under drive {i}")
+            metrics[amp] = (unit[o], f"peak of {o} under {i} at the drive level")
+            chans.append((hz, amp, o, i))
+    for i in lin.inputs:
+        test = axis_sensor(lin, i)
+        if test is None:
+            continue
+        cross = tuple(j for j, (_, _, o, ii) in enumerate(chans) if ii == i and o != test and unit[o] == unit[test])
+        if not cross:
+            continue
+        own = next(j for j, (_, _, o, ii) in enumerate(chans) if ii == i and o == test)
+        name = f"ratio_peak[{i}]"
+        metrics[name] = ("1", f"worst cross-axis ratio |other sensor|/|{test}| under {i} on the analysis grid")
+        metrics[f"ratio_peak_hz[{i}]"] = ("Hz", f"frequency of the worst cross-axis ratio under {i}")
+        ratios.append((name, own, cross))
+    metrics.update(_modes())
+    first = lin.inputs[0]
+    curves = [(f"{o}/{first}", f"({unit[o]})/V") for o in names]
+    if ratios and chans[ratios[0][1]][3] == first:
+        curves.append(("ratio", "1"))
+    if ratios:
+        own = chans[ratios[0][1]]
+        objective = ratios[0][0]
+        sens = (objective, hz_name(objective), own[1], own[0])
+    else:
+        objective, sens = chans[0][1], (chans[0][1], chans[0][0])
+    return MetricLayout(tuple(chans), tuple(ratios), metrics, tuple(curves), False, objective, sens)
+
+
+def layout(base: Case) -> MetricLayout:
+    """The metric layout of a case's study (:func:`metric_layout` of its linear model).
+
+    Parameters
+    ----------
+    base : Case
+        The case.
+
+    """
+    return metric_layout(linearize(assemble(base)))
 
 
 #: Default memory budget of one chunk [bytes].
@@ -359,53 +494,70 @@ def _golden(m: _Modal, omega: np.ndarray, mag: np.ndarray) -> tuple[np.ndarray, 
 
 
 def _metrics(
-    lins: Sequence[Linear], drives: np.ndarray, omega: np.ndarray, scale: np.ndarray, ws: _Work | None = None
+    lins: Sequence[Linear],
+    drives: np.ndarray,
+    omega: np.ndarray,
+    scale: np.ndarray,
+    ws: _Work | None = None,
+    lay: MetricLayout | None = None,
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Every metric of :data:`METRICS` for a batch of models, plus |H| of the channels (P, K, 4).
+    """Every metric of the layout (default that of the first model) for a batch of models, plus |H| (P, K, m).
 
     With a workspace ``ws`` the returned |H| lives in its buffer (valid until its next use).
     """
     ws = ws or _Work()
-    chans = [(o, i) for _, o, i in CHANNELS]
+    lay = metric_layout(lins[0]) if lay is None else lay
+    chans = [(o, i) for _, _, o, i in lay.channels]
     m = _modal(lins, chans, scale)
     h = _modal_frf(m, omega, ws)
     mag = np.abs(h, out=ws("mag", h.shape))
     w_pk, a_pk = _golden(m, omega, mag)
     out: dict[str, np.ndarray] = {}
-    for j, (prefix, _, _) in enumerate(CHANNELS):
-        out[f"{prefix}_peak_hz"] = w_pk[:, j] / (2 * np.pi)
-        out[f"{prefix}_peak_mps2"] = a_pk[:, j] * drives
+    for j, (hz, amp, _, _) in enumerate(lay.channels):
+        out[hz] = w_pk[:, j] / (2 * np.pi)
+        out[amp] = a_pk[:, j] * drives
     f = omega / (2 * np.pi)
     tiny = np.finfo(float).tiny
     ratio = ws("ratio", mag.shape[:2])
-    for name, cross, test in (("ratio_peak", 1, 0), ("vd_ratio_peak", 2, 3)):
+    for name, test, cross in lay.ratios:
         np.maximum(mag[:, :, test], tiny, out=ratio)
-        np.divide(mag[:, :, cross], ratio, out=ratio)
+        np.divide(mag[:, :, list(cross)].max(axis=2), ratio, out=ratio)
         k = np.argmax(ratio, axis=1)
         out[name] = ratio[np.arange(ratio.shape[0]), k]
-        out[f"{name}_hz"] = f[k]
-    wn = np.where(m.lam.imag > 0, np.abs(m.lam), np.inf)
+        out[hz_name(name)] = f[k]
+    # a repeated real pole (two equal suspensions of a symmetric machine) splits into a "pair"
+    # with an imaginary part of rounding size: not an oscillatory mode
+    oscillatory = m.lam.imag > OSCILLATORY_TOL * np.abs(m.lam)
+    wn = np.where(oscillatory, np.abs(m.lam), np.inf)
     wn = np.sort(wn, axis=1)[:, :N_MODES]
     wn = np.pad(wn, ((0, 0), (0, max(0, N_MODES - wn.shape[1]))), constant_values=np.inf)
     for k in range(N_MODES):
         out[f"mode{k + 1}_hz"] = np.where(np.isfinite(wn[:, k]), wn[:, k] / (2 * np.pi), np.nan)
     for p in np.flatnonzero(~m.ok):  # the single-case analysis for near-defective points
-        _single_point(lins[p], float(drives[p]), omega, out, mag, p)
-    return out, mag
+        _single_point(lins[p], float(drives[p]), omega, out, mag, p, lay)
+    return {k: out[k] for k in lay.metrics}, mag
 
 
-def _single_point(lin: Linear, drive: float, omega: np.ndarray, out: dict, mag: np.ndarray, p: int) -> None:
+def hz_name(ratio_name: str) -> str:
+    """The frequency metric of a ratio metric: ``ratio_peak`` -> ``ratio_peak_hz``, ``ratio_peak[e_x]`` -> ``ratio_peak_hz[e_x]``."""
+    base, sep, rest = ratio_name.partition("[")
+    return f"{base}_hz{sep}{rest}"
+
+
+def _single_point(
+    lin: Linear, drive: float, omega: np.ndarray, out: dict, mag: np.ndarray, p: int, lay: MetricLayout
+) -> None:
     full = frf(lin, omega, method="solve")
-    for j, (prefix, o, i) in enumerate(CHANNELS):
+    for j, (hz, amp, o, i) in enumerate(lay.channels):
         mag[p, :, j] = np.abs(full[:, lin.output(o), lin.input(i)])
         pk = peaks(lin, omega, drive, i, (o,), response=full)[o]
-        out[f"{prefix}_peak_hz"][p] = pk.freq_hz
-        out[f"{prefix}_peak_mps2"][p] = pk.amplitude
+        out[hz][p] = pk.freq_hz
+        out[amp][p] = pk.amplitude
     f = omega / (2 * np.pi)
-    for name, cross, test in (("ratio_peak", 1, 0), ("vd_ratio_peak", 2, 3)):
-        ratio = mag[p, :, cross] / np.maximum(mag[p, :, test], np.finfo(float).tiny)
+    for name, test, cross in lay.ratios:
+        ratio = mag[p, :, list(cross)].max(axis=0) / np.maximum(mag[p, :, test], np.finfo(float).tiny)
         k = int(np.argmax(ratio))
-        out[name][p], out[f"{name}_hz"][p] = ratio[k], f[k]
+        out[name][p], out[hz_name(name)][p] = ratio[k], f[k]
 
 
 def study_scale(base: Case) -> np.ndarray:
@@ -475,7 +627,8 @@ def chunk_size(base: Case, budget: int = CHUNK_BYTES) -> int:
         Memory budget of one chunk [bytes].
 
     """
-    per_point = 8 * len(METRICS) + 8 * int(base["analysis.points"]) * 3 * len(CHANNELS)
+    lay = layout(base)
+    per_point = 8 * len(lay.metrics) + 8 * int(base["analysis.points"]) * len(lay.curves) * len(lay.channels)
     return int(min(4096, max(MICRO_BATCH, budget // per_point)))
 
 
@@ -526,10 +679,16 @@ class _Histogram:
         return np.array(out)
 
 
-def _curves(mag: np.ndarray) -> np.ndarray:
-    """Envelope curves per point: |a_h_center/e_h|, |a_v_edge/e_h|, cross-axis ratio under e_h: (P, 3, K)."""
-    ratio = mag[:, :, 1] / np.maximum(mag[:, :, 0], np.finfo(float).tiny)
-    return np.stack([mag[:, :, 0], mag[:, :, 1], ratio], axis=1)
+def _curves(mag: np.ndarray, lay: MetricLayout | None = None) -> np.ndarray:
+    """Envelope curves per point (P, C, K) of :attr:`MetricLayout.curves`.
+
+    Without a layout: the paper's three, |a_h_center/e_h|, |a_v_edge/e_h| and the cross-axis
+    ratio under e_h.
+    """
+    if lay is None:
+        ratio = mag[:, :, 1] / np.maximum(mag[:, :, 0], np.finfo(float).tiny)
+        return np.stack([mag[:, :, 0], mag[:, :, 1], ratio], axis=1)
+    return lay.curve_data(mag)
 
 
 def _task(payload: tuple) -> dict[str, Any]:
@@ -537,19 +696,20 @@ def _task(payload: tuple) -> dict[str, Any]:
     state, names, values, hist, scale = payload
     base = _case(state)
     omega = grid(base)
+    lay = layout(base)
     parts, index = [], []
     clipped = 0
     ws = _Work()
     for s in _chunks(values.shape[0], MICRO_BATCH):
         lins, drives = build(base, names, values[s])
         with _single_blas_thread():
-            metrics, mag = _metrics(lins, drives, omega, scale, ws)
+            metrics, mag = _metrics(lins, drives, omega, scale, ws, lay)
         parts.append(metrics)
         if hist is not None:
-            i, k = hist.index(_curves(mag))
+            i, k = hist.index(_curves(mag, lay))
             index.append(i)
             clipped += k
-    out: dict[str, Any] = {"metrics": {k: np.concatenate([p[k] for p in parts]) for k in METRICS}}
+    out: dict[str, Any] = {"metrics": {k: np.concatenate([p[k] for p in parts]) for k in lay.metrics}}
     if hist is not None:
         out["counts"], out["clipped"] = hist.counts(np.concatenate(index)).astype(np.int32), clipped
     return out

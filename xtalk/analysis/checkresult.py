@@ -6,7 +6,7 @@ Frozen data with the tables and the validity envelope built from it; computed by
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,13 +39,16 @@ class Point:
     contact : bool
         True if a film gap fell below the contact threshold.
     min_gap_m : float
-        Smallest film gap over the steady-state period (at contact: the threshold or below) [m].
+        Smallest film gap over all films and the steady-state period (contact reached in the
+        time domain: that film's threshold) [m].
     min_gap_film : str
         Film pair where the smallest gap occurs.
     linear : dict
-        Channel -> complex amplitude of the linear prediction at the drive frequency [m/s^2].
+        Channel -> complex amplitude of the linear prediction at the drive frequency, in the
+        sensor's unit (:attr:`Check.units`) [m/s^2, m/s or m].
     nonlinear : dict
-        Channel -> complex amplitude of the nonlinear steady state at the drive frequency [m/s^2].
+        Channel -> complex amplitude of the nonlinear steady state at the drive frequency, in the
+        sensor's unit [m/s^2, m/s or m].
     error : dict
         Channel -> linearisation error of the amplitude at the drive frequency,
         ``| |Y_nl| - |Y_lin| | / |Y_lin|``; the denominator is at least ``ERROR_FLOOR`` times the
@@ -133,7 +136,8 @@ class Check:
     title : str
         Title of the case.
     drive_input : str
-        Driven input: ``e_h``, ``e_v`` or ``both`` (in phase, same amplitude).
+        Driven input: one of the model's inputs, or ``both``: every input in phase with the same
+        amplitude.
     e_d : float
         Drive level of the case, the unit of ``levels`` [V].
     h0 : float
@@ -150,6 +154,10 @@ class Check:
         One per (frequency, level), frequency-major.
     spot : SpotCheck or None
         Time-domain confirmation at the chosen point.
+    inputs : tuple of str
+        The inputs driven (all of them for ``both``).
+    units : dict
+        Channel -> unit of its amplitudes (``m/s^2``, ``m/s`` or ``m``).
 
     """
 
@@ -164,6 +172,8 @@ class Check:
     channels: tuple[str, ...]
     points: tuple[Point, ...]
     spot: SpotCheck | None
+    inputs: tuple[str, ...] = ()
+    units: dict[str, str] = field(default_factory=dict)
 
     def at(self, freq_hz: float, level: float) -> Point:
         """The point at a frequency [Hz] and level [1] of the grid.
@@ -268,6 +278,19 @@ class Check:
                     "solved": p.solved,
                     "method": p.method,
                     "floquet_max": num(p.floquet_max),
+                    "sensors": [
+                        {
+                            "output": c,
+                            "unit": self.units.get(c, "m/s^2"),
+                            "error_pct": 100 * p.error[c] if ok else None,
+                            "phase_deg": p.phase_deg[c] if ok else None,
+                            "h2_pct": 100 * p.harmonic_ratio[c][0] if ok else None,
+                            "h3_pct": 100 * p.harmonic_ratio[c][1] if ok else None,
+                            "linear": num(abs(p.linear[c])),
+                            "nonlinear": abs(p.nonlinear[c]) if ok else None,
+                        }
+                        for c in self.channels
+                    ],
                 }
             )
         key = {f: f"{f:g}" for f in self.freqs_hz}
@@ -284,6 +307,8 @@ class Check:
         return {
             "case": self.case_name,
             "drive_input": self.drive_input,
+            "inputs": list(self.inputs),
+            "sensors": [{"output": c, "unit": self.units.get(c, "m/s^2")} for c in self.channels],
             "e_d_V": self.e_d,
             "h0_m": self.h0,
             "contact_threshold_m": self.contact_fraction * self.h0,
@@ -314,6 +339,8 @@ class Check:
         for p in self.to_dict()["points"]:
             row = {}
             for k, v in p.items():
+                if k == "sensors":
+                    continue  # the same numbers as the per-channel columns
                 if k == "harmonics_pct":
                     for c, h in v.items():
                         row[f"h2_pct_{c}"] = None if h is None else h["h2"]
@@ -341,7 +368,7 @@ class TimeHistory:
     t : numpy.ndarray
         Time over the shown periods [s].
     linear, nonlinear : dict
-        Channel -> acceleration history [m/s^2].
+        Channel -> sensor output history, in its unit (:attr:`units`) [m/s^2, m/s or m].
     gap : numpy.ndarray
         Smallest film gap over all films at each instant (nonlinear) [m].
     h0 : float
@@ -350,6 +377,8 @@ class TimeHistory:
         Time of the time-domain spot check, if it was at this point [s].
     spot : dict or None
         Channel -> time-domain spot-check history [m/s^2].
+    units : dict
+        Channel -> unit of its history (``m/s^2``, ``m/s`` or ``m``).
 
     """
 
@@ -362,3 +391,4 @@ class TimeHistory:
     h0: float
     spot_t: np.ndarray | None
     spot: dict[str, np.ndarray] | None
+    units: dict[str, str] = field(default_factory=dict)

@@ -30,6 +30,7 @@ from .batch import (
     _state,
     build,
     chunk_size,
+    metric_layout,
 )
 from .frequency import grid
 from .sweep import _check_values, _key, _many, _number, _unique, spec
@@ -88,7 +89,7 @@ class Distribution:
         return self.b if self.kind == "normal" else (self.b - self.a) / math.sqrt(12.0)
 
 
-def parse_distribution(text: str, option: str = "--vary") -> Distribution:
+def parse_distribution(text: str, option: str = "--vary", case: Case | None = None) -> Distribution:
     """Parse ``name=normal:mean:std`` or ``name=uniform:low:high`` (SI or with units).
 
     Parameters
@@ -97,16 +98,19 @@ def parse_distribution(text: str, option: str = "--vary") -> Distribution:
         The distribution, e.g. ``bearing.h0=normal:45um:3um``.
     option : str
         Option named in error messages.
+    case : Case, optional
+        The case (for the keys it declares, e.g. ``geometry.x_force_height`` of ``three_axis``).
 
     """
-    key, body = _key(option, text)
+    key, body = _key(option, text, case)
     parts = body.split(":")
     if len(parts) != 3 or parts[0].strip() not in ("normal", "uniform"):
         raise InputError(
-            f"{option} {text!r}: expected {key}=normal:MEAN:STD or {key}=uniform:LOW:HIGH (values in [{spec(key).unit}])."
+            f"{option} {text!r}: expected {key}=normal:MEAN:STD or {key}=uniform:LOW:HIGH "
+            f"(values in [{spec(key, case).unit}])."
         )
     kind = parts[0].strip()
-    a, b = _number(option, text, key, parts[1]), _number(option, text, key, parts[2])
+    a, b = _number(option, text, key, parts[1], case), _number(option, text, key, parts[2], case)
     if kind == "normal" and b <= 0:
         raise InputError(
             f"{option} {text!r}: standard deviation {b:g} is not positive; expected normal:MEAN:STD with STD > 0."
@@ -118,11 +122,13 @@ def parse_distribution(text: str, option: str = "--vary") -> Distribution:
     return Distribution(key, kind, a, b)
 
 
-#: Envelope curves of a Monte Carlo run: name -> unit.
+#: Envelope curves of a Monte Carlo run of the paper's table: name -> unit (another machine:
+#: :attr:`MonteCarloResult.curve_units`, every sensor under its first drive and that drive's ratio).
 CURVES = {"a_h_center/e_h": "(m/s^2)/V", "a_v_edge/e_h": "(m/s^2)/V", "ratio": "1"}
 
 
-#: Metrics whose sensitivity indices are computed.
+#: Metrics whose sensitivity indices are computed on the paper's table (another machine: its
+#: layout's, :attr:`xtalk.analysis.batch.MetricLayout.sensitivity`).
 SENSITIVITY_METRICS = ("v_peak_mps2", "v_peak_hz", "ratio_peak", "h_peak_mps2")
 
 
@@ -166,6 +172,12 @@ class MonteCarloResult:
     sensitivity : Mapping[str, Mapping[str, tuple[float, float]]]
         Metric -> key -> (first-order Sobol index S1, its 95 % half-width) by RBD-FAST/EASI on
         the Monte Carlo sample (SALib ``rbd_fast``) [1].
+    metric_units : Mapping[str, str]
+        Metric -> unit (the case's :func:`xtalk.analysis.batch.metric_layout`; empty: :data:`METRICS`).
+    curve_units : Mapping[str, str]
+        Envelope curve -> unit (empty: :data:`CURVES`).
+    key_units : Mapping[str, str]
+        Varied key -> SI unit (declared keys of the case included).
 
     """
 
@@ -182,6 +194,9 @@ class MonteCarloResult:
     bin_decades: float
     clipped: float
     sensitivity: Mapping[str, Mapping[str, tuple[float, float]]]
+    metric_units: Mapping[str, str] = field(default_factory=dict, repr=False)
+    curve_units: Mapping[str, str] = field(default_factory=dict, repr=False)
+    key_units: Mapping[str, str] = field(default_factory=dict, repr=False)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -200,7 +215,9 @@ class MonteCarloResult:
         frame = pd.DataFrame(self.samples, columns=list(self.names))
         for name, values in self.metrics.items():
             frame[name] = values
-        frame.attrs["units"] = {**{n: spec(n).unit for n in self.names}, **{m: METRICS[m][0] for m in self.metrics}}
+        units = self.metric_units or {m: u for m, (u, _) in METRICS.items()}
+        frame.attrs["units"] = {**{n: self.key_units.get(n) or spec(n).unit for n in self.names}}
+        frame.attrs["units"].update({m: units[m] for m in self.metrics})
         return frame
 
 
@@ -231,7 +248,11 @@ def draw(base: Case, dists: Sequence[Distribution], n: int, seed: int) -> np.nda
 
 
 def sensitivity(
-    dists: Sequence[Distribution], x: np.ndarray, metrics: Mapping[str, np.ndarray], seed: int
+    dists: Sequence[Distribution],
+    x: np.ndarray,
+    metrics: Mapping[str, np.ndarray],
+    seed: int,
+    names: Sequence[str] = SENSITIVITY_METRICS,
 ) -> dict[str, dict[str, tuple[float, float]]]:
     """First-order variance-based indices of each metric from a given sample (SALib RBD-FAST / EASI).
 
@@ -249,6 +270,8 @@ def sensitivity(
         Metric name -> values per sample.
     seed : int
         Seed of the index estimator.
+    names : sequence of str
+        Metrics to index (default the paper table's :data:`SENSITIVITY_METRICS`).
 
     """
     from SALib.analyze import rbd_fast
@@ -262,7 +285,7 @@ def sensitivity(
     out: dict[str, dict[str, tuple[float, float]]] = {}
     if n < 50:  # too few samples for a spectrum with M = 10 harmonics
         return out
-    for metric in SENSITIVITY_METRICS:
+    for metric in names:
         y = np.asarray(metrics[metric][:n], dtype=float)
         if not np.all(np.isfinite(y)) or np.std(y) == 0:
             continue
@@ -309,15 +332,17 @@ def run_montecarlo(
         As in :func:`run_sweep`.
 
     """
-    dists = tuple(parse_distribution(d, "dists") if isinstance(d, str) else d for d in _many(dists, Distribution))
+    dists = tuple(parse_distribution(d, "dists", base) if isinstance(d, str) else d for d in _many(dists, Distribution))
     x = draw(base, dists, samples, seed)
     names = tuple(d.name for d in dists)
     omega = grid(base)
     lins, drives = build(base, (), np.zeros((1, 0)))
     scale = _balance_scale(lins[0].A)
+    lay = metric_layout(lins[0])
     with _single_blas_thread():
-        nominal, mag0 = _metrics(lins, drives, omega, scale)
-    curves0 = _curves(mag0)[0]
+        nominal, mag0 = _metrics(lins, drives, omega, scale, lay=lay)
+    curves0 = _curves(mag0, lay)[0]
+    curve_names = [name for name, _ in lay.curves]
     hist = _Histogram(np.log10(np.maximum(curves0, 1e-300)))
     size = chunk or chunk_size(base)
     slices = _chunks(samples, size)
@@ -326,7 +351,7 @@ def run_montecarlo(
     counts = np.zeros((*hist.center.shape, hist.bins), dtype=np.int64)
     clipped = 0
 
-    metrics = {k: np.empty(samples) for k in METRICS}
+    metrics = {k: np.empty(samples) for k in lay.metrics}
 
     # fold each chunk in as it arrives (histogram summed, metrics into the result's arrays), so
     # only one chunk is held at a time
@@ -336,7 +361,7 @@ def run_montecarlo(
             raise ValueError(f"run_montecarlo: chunk {i} lacks its histogram counts")
         counts += out["counts"]
         clipped += out["clipped"]
-        for k in METRICS:
+        for k in lay.metrics:
             metrics[k][slices[i]] = out["metrics"][k]
 
     def fresh(i: int, out: dict) -> None:
@@ -358,9 +383,12 @@ def run_montecarlo(
         nominal=MappingProxyType({k: float(v[0]) for k, v in nominal.items()}),
         omega=omega,
         percentiles=pct,
-        envelope=MappingProxyType({name: bands[:, c] for c, name in enumerate(CURVES)}),
-        nominal_curves=MappingProxyType({name: curves0[c] for c, name in enumerate(CURVES)}),
+        envelope=MappingProxyType({name: bands[:, c] for c, name in enumerate(curve_names)}),
+        nominal_curves=MappingProxyType({name: curves0[c] for c, name in enumerate(curve_names)}),
         bin_decades=2 * hist.half_width / hist.bins,
         clipped=clipped / max(1, counts.sum()),
-        sensitivity=MappingProxyType(sensitivity(dists, x, metrics, seed)),
+        sensitivity=MappingProxyType(sensitivity(dists, x, metrics, seed, lay.sensitivity)),
+        metric_units=MappingProxyType({k: u for k, (u, _) in lay.metrics.items()}),
+        curve_units=MappingProxyType(dict(lay.curves)),
+        key_units=MappingProxyType({d.name: spec(d.name, base).unit for d in dists}),
     )

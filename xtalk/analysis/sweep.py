@@ -34,6 +34,7 @@ from .batch import (
     _state,
     chunk_size,
     evaluate,
+    layout,
     study_scale,
 )
 from .frequency import grid
@@ -70,28 +71,38 @@ class Axis:
     name : str
         Dotted case key.
     values : numpy.ndarray
-        Values of the key, increasing, in its SI unit (``case.SCHEMA[name].unit``).
+        Values of the key, increasing, in its SI unit (:func:`spec`).
+    declared_unit : str
+        SI unit of a key the case file declares itself (empty: the schema's or the effect's).
 
     """
 
     name: str
     values: np.ndarray
+    declared_unit: str = ""
 
     @property
     def unit(self) -> str:
         """SI unit of the swept key."""
-        return spec(self.name).unit
+        return self.declared_unit or spec(self.name).unit
 
 
-def spec(key: str) -> case_mod.Spec:
-    """Unit and validity rule of a case key: a schema key or an effect parameter ``effects.<id>.<param>``.
+def spec(key: str, case: Case | None = None) -> case_mod.Spec:
+    """Unit and validity rule of a case key.
+
+    A schema key, an effect parameter ``effects.<id>.<param>``, or (given the case) a key the case
+    file declares for its machine (:meth:`xtalk.machine.case.Case.spec`).
 
     Parameters
     ----------
     key : str
         Dotted key.
+    case : Case, optional
+        The case whose declared keys count too.
 
     """
+    if case is not None and key in case.values and key not in case_mod.SCHEMA and not key.startswith("effects."):
+        return case.spec(key)
     if key in case_mod.SCHEMA:
         return case_mod.SCHEMA[key]
     parts = key.split(".")
@@ -101,19 +112,21 @@ def spec(key: str) -> case_mod.Spec:
     raise KeyError(key)
 
 
-def _key(option: str, text: str) -> tuple[str, str]:
+def _key(option: str, text: str, case: Case | None = None) -> tuple[str, str]:
     if "=" not in text:
         raise InputError(f"{option} {text!r}: expected dotted.name=SPEC, e.g. {option} bearing.h0=30e-6:90e-6:61.")
     key, _, body = text.partition("=")
     key = key.strip()
     try:
-        schema = spec(key)
+        schema = spec(key, case)
     except KeyError:
-        close = [k for k in case_mod.SCHEMA if k.split(".")[-1] == key.split(".")[-1]]
+        known = list(case_mod.SCHEMA) + ([] if case is None else list(case.values))
+        close = [k for k in known if k.split(".")[-1] == key.split(".")[-1]]
         hint = f" Did you mean {close[0]!r}?" if close else ""
+        declared = "" if case is None else f", a key case {case.name!r} declares"
         raise InputError(
-            f"{option} {text!r}: unknown key {key!r}; expected a dotted name of the case schema (see `xtalk info --keys`) "
-            f"or an effect parameter effects.<id>.<parameter> with <id> one of {sorted(fx.LIBRARY)}.{hint}"
+            f"{option} {text!r}: unknown key {key!r}; expected a dotted name of the case schema (see `xtalk info --keys`)"
+            f"{declared} or an effect parameter effects.<id>.<parameter> with <id> one of {sorted(fx.LIBRARY)}.{hint}"
         ) from None
     if schema.check in ("choice", "integer") or key.startswith(_FIXED_PREFIX):
         raise InputError(
@@ -123,21 +136,22 @@ def _key(option: str, text: str) -> tuple[str, str]:
     return key, body.strip()
 
 
-def _number(option: str, text: str, key: str, token: str) -> float:
+def _number(option: str, text: str, key: str, token: str, case: Case | None = None) -> float:
     try:
-        return float(case_mod.parse_set([f"{key}={token.strip()}"])[key])
+        return float(case_mod.parse_set([f"{key}={token.strip()}"], case)[key])
     except InputError:
-        unit = spec(key).unit
+        unit = spec(key, case).unit
         raise InputError(
             f"{option} {text!r}: {token.strip()!r} is not a number; expected a number in [{unit}] "
             f"or with one of the units {sorted(u for u in case_mod.UNITS[unit] if u)}."
         ) from None
 
 
-def parse_axis(text: str, option: str = "--param", force: bool = False) -> Axis:
+def parse_axis(text: str, option: str = "--param", force: bool = False, case: Case | None = None) -> Axis:
     """Parse ``name=start:stop:n`` (n values, both ends included) or ``name=v1,v2,...``.
 
     Values are in the key's SI unit or carry one of its units (``bearing.h0=30um:90um:61``).
+    Given the case, its declared keys (``geometry.x_force_height`` of ``three_axis``) count too.
     Empty, reversed or non-numeric ranges, unknown keys and an ``n`` too large to evaluate
     (:func:`xtalk.analysis.budget.check_study`; ``force`` goes ahead) raise :class:`InputError`.
 
@@ -149,16 +163,18 @@ def parse_axis(text: str, option: str = "--param", force: bool = False) -> Axis:
         Option named in error messages.
     force : bool
         Go ahead with an axis larger than the size check allows (``--force-large``).
+    case : Case, optional
+        The case swept (for the keys it declares).
 
     """
-    key, body = _key(option, text)
+    key, body = _key(option, text, case)
     if not body:
         raise InputError(f"{option} {text!r}: empty range; expected {key}=start:stop:n or {key}=v1,v2,...")
     if ":" in body:
         parts = body.split(":")
         if len(parts) != 3:
             raise InputError(f"{option} {text!r}: expected {key}=start:stop:n (three fields), got {len(parts)}.")
-        start, stop = _number(option, text, key, parts[0]), _number(option, text, key, parts[1])
+        start, stop = _number(option, text, key, parts[0], case), _number(option, text, key, parts[1], case)
         if not re.fullmatch(r"\s*\d+\s*", parts[2]):
             raise InputError(f"{option} {text!r}: n = {parts[2]!r} is not a whole number; expected n >= 1.")
         n = int(parts[2])
@@ -178,10 +194,11 @@ def parse_axis(text: str, option: str = "--param", force: bool = False) -> Axis:
         tokens = body.split(",")
         if any(not t.strip() for t in tokens):
             raise InputError(f"{option} {text!r}: empty value in the list; expected {key}=v1,v2,...")
-        values = np.array([_number(option, text, key, t) for t in tokens])
+        values = np.array([_number(option, text, key, t, case) for t in tokens])
         if np.any(np.diff(values) <= 0):
             raise InputError(f"{option} {text!r}: list values must be strictly increasing (no repeats, not reversed).")
-    return Axis(key, values)
+    declared = "" if key in case_mod.SCHEMA or key.startswith("effects.") else spec(key, case).unit
+    return Axis(key, values, declared)
 
 
 def _unique(option: str, names: Sequence[str]) -> None:
@@ -193,7 +210,13 @@ def _unique(option: str, names: Sequence[str]) -> None:
 def _check_values(base: Case, names: Sequence[str], values: np.ndarray, what: str) -> None:
     """Validate a study's values before any work: per-key ranges vectorised, relations at the extremes."""
     for j, key in enumerate(names):
-        rule = spec(key)
+        try:
+            rule = spec(key, base)
+        except KeyError:
+            raise InputError(
+                f"{what}: unknown key {key!r} for case {base.name!r}; expected a key of the schema, of an effect or "
+                "one the case declares."
+            ) from None
         col = values[:, j]
         bad = ~np.isfinite(col)
         if rule.check == "positive":
@@ -236,6 +259,8 @@ class SweepResult:
         Metric name (see :data:`METRICS`, which gives each unit) -> values, shape (n_points,).
     omega : numpy.ndarray
         Analysis grid every point was evaluated on [rad/s].
+    metric_units : Mapping[str, str]
+        Metric name -> unit (the case's :func:`xtalk.analysis.batch.layout`; empty: :data:`METRICS`).
 
     """
 
@@ -244,6 +269,7 @@ class SweepResult:
     points: np.ndarray
     metrics: Mapping[str, np.ndarray] = field(repr=False)
     omega: np.ndarray = field(repr=False)
+    metric_units: Mapping[str, str] = field(default_factory=dict, repr=False)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -278,7 +304,8 @@ class SweepResult:
         frame = pd.DataFrame(self.points, columns=list(self.names))
         for name, values in self.metrics.items():
             frame[name] = values
-        frame.attrs["units"] = {**{n: spec(n).unit for n in self.names}, **{m: METRICS[m][0] for m in self.metrics}}
+        units = self.metric_units or {m: u for m, (u, _) in METRICS.items()}
+        frame.attrs["units"] = {**{a.name: a.unit for a in self.axes}, **{m: units[m] for m in self.metrics}}
         return frame
 
 
@@ -351,7 +378,7 @@ def run_sweep(
         Chunks already computed (with the same chunk size), reused instead of recomputed.
 
     """
-    axes = tuple(parse_axis(a, "axes") if isinstance(a, str) else a for a in _many(axes, Axis))
+    axes = tuple(parse_axis(a, "axes", case=base) if isinstance(a, str) else a for a in _many(axes, Axis))
     points = prepare_sweep(base, axes)
     names = tuple(a.name for a in axes)
     size = chunk or chunk_size(base)
@@ -359,10 +386,11 @@ def run_sweep(
     state = _state(base)
     scale = study_scale(base)
     payloads = [(state, names, points[s], None, scale) for s in slices]
-    metrics = {k: np.empty(points.shape[0]) for k in METRICS}
+    lay = layout(base)
+    metrics = {k: np.empty(points.shape[0]) for k in lay.metrics}
 
     def keep(i: int, out: dict) -> None:  # into the result's arrays; the chunk itself is dropped
-        for k in METRICS:
+        for k in lay.metrics:
             metrics[k][slices[i]] = out["metrics"][k]
 
     def fresh(i: int, out: dict) -> None:
@@ -373,7 +401,8 @@ def run_sweep(
     for i, out in (done or {}).items():
         keep(i, out)
     _run(payloads, [s.stop - s.start for s in slices], scheduler, progress, fresh, skip=done or {})
-    return SweepResult(base.name, axes, points, MappingProxyType(metrics), grid(base))
+    units = MappingProxyType({k: u for k, (u, _) in lay.metrics.items()})
+    return SweepResult(base.name, axes, points, MappingProxyType(metrics), grid(base), units)
 
 
 @dataclass(frozen=True)
@@ -410,7 +439,7 @@ class Design:
     nominal: dict
 
 
-def design(base: Case, result: SweepResult, along: str, objective: str = "v_peak_mps2") -> Design:
+def design(base: Case, result: SweepResult, along: str, objective: str | None = None) -> Design:
     """Answer the design question: which value of ``along`` minimises ``objective``, and by how much.
 
     The grid minimum of each row is taken from the map; at the case's own values of the other
@@ -425,16 +454,18 @@ def design(base: Case, result: SweepResult, along: str, objective: str = "v_peak
         The sweep.
     along : str
         Swept key to optimise.
-    objective : str
-        Metric to minimise (a key of :data:`METRICS`).
+    objective : str, optional
+        Metric to minimise, one of the sweep's metrics (default the layout's
+        :attr:`~xtalk.analysis.batch.MetricLayout.objective`: ``v_peak_mps2`` on the paper's table).
 
     """
     from scipy.optimize import minimize_scalar
 
     if along not in result.names:
         raise InputError(f"--design {along!r}: not a swept key; expected one of {list(result.names)}.")
-    if objective not in METRICS:
-        raise InputError(f"--objective {objective!r}: unknown metric; expected one of {list(METRICS)}.")
+    objective = layout(base).objective if objective is None else objective
+    if objective not in result.metrics:
+        raise InputError(f"--objective {objective!r}: unknown metric; expected one of {list(result.metrics)}.")
     j = result.names.index(along)
     values = result.axes[j].values
     cube = np.moveaxis(result.map(objective), j, -1)
@@ -499,6 +530,8 @@ def paper_marks(base: Case, names: Sequence[str], cases_dir=None) -> dict[str, t
         try:
             other = case_mod.load(name, cases_dir)
         except InputError:
+            continue
+        if any(n not in other.values for n in names):  # another machine: a paper case is not on its map
             continue
         coords = {n: other[n] for n in names}
         fold = "geometry.force_height" in names

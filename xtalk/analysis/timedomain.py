@@ -64,6 +64,7 @@ from ..errors import InputError
 from ..machine.case import Case
 from ..machine.convert import as_plant
 from ..machine.model import Linear, Plant, linearize, rhs, rhs_many
+from ..machine.topology import QUANTITIES
 from .checkresult import Check, Point, SpotCheck, TimeHistory
 from .frequency import frf
 from .periodic import (
@@ -93,6 +94,7 @@ __all__ = [
     "SCALE_FLOOR",
     "TAIL_TOL",
     "check",
+    "drives",
     "spot_check",
     "time_history",
 ]
@@ -118,8 +120,9 @@ FALLBACK_ROUNDS = 3
 RAMP_PERIODS = 10
 #: A steady state with a Floquet multiplier beyond 1 + this is unstable: the table leaves it [1].
 FLOQUET_MARGIN = 1e-6
-#: Drive choices: one input, or both inputs in phase with the same amplitude.
+#: Drive choice that drives every input of the model in phase with the same amplitude.
 DRIVE_BOTH = "both"
+#: Drive choices of the paper's two-axis table; another machine offers its own inputs and ``both``.
 DRIVES = ("e_h", "e_v", DRIVE_BOTH)
 #: Default drive levels, multiples of the case's drive.level e_d [1].
 LEVELS = (1.0, 5.0, 10.0, 20.0)
@@ -142,6 +145,32 @@ def _positive(name: str, values: float | Sequence[float]) -> tuple[float, ...]:
     return tuple(out)
 
 
+def drives(model: Case | Plant | Linear) -> tuple[str, ...]:
+    """The drive choices of a model: each of its inputs, and ``both`` (every input in phase).
+
+    Parameters
+    ----------
+    model : Case, Plant or Linear
+        The case, its plant or its linear model.
+
+    """
+    if isinstance(model, Case):
+        model = as_plant(model, "check")
+    return (*model.inputs, DRIVE_BOTH)
+
+
+def _default_drive(plant: Plant, drive_input: str | None) -> str:
+    """The drive asked for, checked against the plant's inputs; None: the first input."""
+    if drive_input is None:
+        return plant.inputs[0]
+    if drive_input not in drives(plant):
+        raise InputError(
+            f"drive: expected one of {', '.join(drives(plant))} (the inputs of case {plant.case.name!r}, or both: "
+            f"every input in phase), got {drive_input!r}."
+        )
+    return drive_input
+
+
 class _Model:
     """The functions and scales of one plant that the point solver needs (internal)."""
 
@@ -154,8 +183,11 @@ class _Model:
             self.direction[lin.input(name)] = 1.0
         self.film_rows = plant.film_rows
         self.film_names = tuple(c.name for c in plant.films)
-        self.threshold = contact_fraction * plant.h0
+        # each film's own h0 (a machine may mix film thicknesses); contact is relative to it
+        self.film_h0 = np.asarray(plant.film_h0, dtype=float)
+        self.threshold = contact_fraction * self.film_h0
         self.sensor_rows = {name: row for name, row in plant.sensors.items()}
+        self.quantities = {name: plant.quantities.get(name, "acceleration") for name in plant.sensors}
         # states are deviations from the equilibrium x0 (zero unless a preload effect shifts it)
         self.x0 = np.asarray(plant.x0, dtype=float)
         self.q0 = self.x0[: self.n]
@@ -188,11 +220,15 @@ class _Model:
         return (np.atleast_2d(q)[:, : self.n] + self.q0) @ self.film_rows.T
 
     def guard(self, x: np.ndarray) -> bool:
-        return bool(np.max(np.abs(self.closing(x))) > 1.5 * self.plant.h0)
+        return bool(np.max(np.abs(self.closing(x)) / self.film_h0) > 1.5)
+
+    def gaps(self, x: np.ndarray) -> np.ndarray:
+        """Smaller gap of each film pair at coordinate deviations x (rows of samples) [m]."""
+        return self.film_h0 - np.abs(self.closing(x))
 
     def touch(self, x: np.ndarray) -> float:
-        """Smallest film gap minus the contact threshold at one state [m]."""
-        return self.plant.h0 - float(np.max(np.abs(self.closing(x)))) - self.threshold
+        """Smallest film gap minus its contact threshold at one state [m]."""
+        return float(np.min(self.gaps(x) - self.threshold))
 
     def e_amp(self, drive_V: float) -> np.ndarray:
         return drive_V * self.direction
@@ -211,14 +247,21 @@ class _Model:
             floor[part] = SCALE_FLOOR * amp[part].max()
         return np.maximum(amp, floor) + 1e-300
 
-    def gap(self, x: np.ndarray) -> tuple[float, str]:
-        d = np.abs(self.closing(x))
-        k = int(np.argmax(d.max(axis=0)))
-        return float(self.plant.h0 - d[:, k].max()), self.film_names[k]
+    def gap(self, x: np.ndarray) -> tuple[float, str, bool]:
+        """Smallest gap over all films and the period [m], its film, and whether any film is in contact."""
+        g = self.gaps(x).min(axis=0)
+        k = int(np.argmin(g))
+        return float(g[k]), self.film_names[k], bool(np.any(g < self.threshold))
 
-    def outputs(self, xdot: np.ndarray) -> dict[str, np.ndarray]:
+    def film_threshold(self, film: str) -> float:
+        """Contact threshold of one film pair by name [m]."""
+        return float(self.threshold[self.film_names.index(film)]) if film in self.film_names else float("nan")
+
+    def outputs(self, x: np.ndarray, xdot: np.ndarray) -> dict[str, np.ndarray]:
+        """Each sensor's history from the state and its derivative (rows: samples) [m/s^2, m/s, m]."""
         n = self.n
-        return {name: xdot[:, n : 2 * n] @ row for name, row in self.sensor_rows.items()}
+        part = {"acceleration": xdot[:, n : 2 * n], "velocity": x[:, n : 2 * n], "displacement": x[:, :n]}
+        return {name: part[self.quantities[name]] @ row for name, row in self.sensor_rows.items()}
 
 
 def _steady(model: _Model, omega: float, drive_V: float, x0: np.ndarray | None) -> Periodic:
@@ -228,7 +271,7 @@ def _steady(model: _Model, omega: float, drive_V: float, x0: np.ndarray | None) 
     while True:
         sol = periodic(model.fun_many, model.lin.A, omega, model.e_amp(drive_V), scale, x0, m, model.guard)
         tail = 0.0
-        for y in model.outputs(sol.xdot).values():
+        for y in model.outputs(sol.x, sol.xdot).values():
             spec = np.abs(np.fft.rfft(y)) ** 2
             tail = max(tail, spec[m // 4 :].sum() / max(spec.sum(), 1e-300))
         if tail < TAIL_TOL or m >= MAX_SAMPLES:
@@ -255,10 +298,24 @@ def _point(
     }
     if steady is None:  # contact reached in the time domain
         return Point(
-            freq_hz, level, drive_V, True, True, True, model.threshold, film, lin_y, {}, {}, {}, {}, method, None
+            freq_hz,
+            level,
+            drive_V,
+            True,
+            True,
+            True,
+            model.film_threshold(film),
+            film,
+            lin_y,
+            {},
+            {},
+            {},
+            {},
+            method,
+            None,
         )
-    gap, film = model.gap(steady.x)
-    ys = model.outputs(steady.xdot)
+    gap, film, contact = model.gap(steady.x)
+    ys = model.outputs(steady.x, steady.xdot)
     nl, err, phase, harm = {}, {}, {}, {}
     ref = max(abs(v) for v in lin_y.values())
     spectra = {c: harmonics(y) for c, y in ys.items()}
@@ -269,7 +326,6 @@ def _point(
         phase[c] = float(np.degrees(np.angle(y1 / lin_y[c]))) if abs(lin_y[c]) > 0 else 0.0
         den = max(abs(y1), ERROR_FLOOR * ref_nl, 1e-300)
         harm[c] = (float(abs(y2) / den), float(abs(y3) / den))
-    contact = gap < model.threshold
     return Point(
         freq_hz,
         level,
@@ -388,7 +444,7 @@ def _continue(
     return None, float("nan"), f"no stable steady state after {FALLBACK_ROUNDS * periods} periods"
 
 
-def spot_check(plant: Plant, point: Point, drive_input: str = "e_h", periods: int = 3) -> SpotCheck:
+def spot_check(plant: Plant, point: Point, drive_input: str | None = None, periods: int = 3) -> SpotCheck:
     """Confirm a periodic steady state by explicit time integration of :func:`xtalk.machine.model.rhs`.
 
     Integrates ``periods`` whole periods (DOP853, rtol 1e-10) from the collocation state at
@@ -400,15 +456,15 @@ def spot_check(plant: Plant, point: Point, drive_input: str = "e_h", periods: in
         The plant the point was computed for.
     point : Point
         A converged point (with its ``steady`` state).
-    drive_input : str
-        Driven input: ``e_h``, ``e_v`` or ``both``.
+    drive_input : str, optional
+        Driven input: one of the plant's inputs or ``both`` (default: the first input).
     periods : int
         Whole periods to integrate [1].
 
     """
     if point.steady is None:
         raise ValueError("spot_check: the point has no periodic steady state (contact or not solved)")
-    model = _Model(plant, linearize(plant), drive_input, CONTACT_FRACTION)
+    model = _Model(plant, linearize(plant), _default_drive(plant, drive_input), CONTACT_FRACTION)
     return _spot(model, point, periods)
 
 
@@ -427,7 +483,7 @@ def _spot(model: _Model, point: Point, periods: int) -> SpotCheck:
     deviation = float(np.max(np.abs(last - x_hb) / scale))
     e_amp = model.e_amp(point.drive_V)
     xdot = model.fun_many(xs.T, np.outer(e_amp, np.sin(omega * t))).T
-    ys = model.outputs(xdot)
+    ys = model.outputs(xs, xdot)
     fund = {}
     ref = max(abs(v) for v in point.nonlinear.values())
     for c, y in ys.items():
@@ -441,7 +497,7 @@ def check(
     model: Case | Plant,
     freqs_hz: float | Sequence[float],
     levels: float | Sequence[float] = LEVELS,
-    drive_input: str = "e_h",
+    drive_input: str | None = None,
     contact_fraction: float = CONTACT_FRACTION,
     spot: bool = True,
     spot_at: tuple[float, float] | None = None,
@@ -458,8 +514,9 @@ def check(
         Drive frequencies, positive [Hz].
     levels : float or sequence of float
         Drive levels as multiples of the case's ``drive.level`` e_d, positive [1].
-    drive_input : str
-        Driven input: ``e_h``, ``e_v`` or ``both`` (in phase, same amplitude).
+    drive_input : str, optional
+        Driven input: one of the model's inputs (:func:`drives`), or ``both``: every input in
+        phase with the same amplitude (default: the first input, ``e_h`` on the paper's table).
     contact_fraction : float
         Film gap below which a film counts as contact, as a fraction of h0 (0 < value < 1) [1].
     spot : bool
@@ -478,8 +535,6 @@ def check(
     """
     freqs = _positive("freqs", freqs_hz)
     levs = tuple(sorted(set(_positive("levels", levels))))
-    if drive_input not in DRIVES:
-        raise InputError(f"drive: expected one of {', '.join(DRIVES)}, got {drive_input!r}.")
     if not 0 < contact_fraction < 1:
         raise InputError(f"contact fraction: expected a number between 0 and 1, got {contact_fraction!r}.")
     if spot_at is not None and not (np.isclose(freqs, spot_at[0]).any() and np.isclose(levs, spot_at[1]).any()):
@@ -488,6 +543,7 @@ def check(
             "given frequencies and levels."
         )
     plant = as_plant(model, "check")
+    drive_input = _default_drive(plant, drive_input)
     case = plant.case
     lin = linearize(plant)
     model = _Model(plant, lin, drive_input, contact_fraction)
@@ -517,6 +573,8 @@ def check(
         tuple(model.sensor_rows),
         tuple(points),
         sc,
+        tuple(lin.inputs) if drive_input == DRIVE_BOTH else (drive_input,),
+        {c: QUANTITIES[q] for c, q in model.quantities.items()},
     )
 
 
@@ -549,11 +607,12 @@ def time_history(result: Check, plant: Plant, point: Point, periods: int = 2, sa
     x = _resample(point.steady.x, samples)
     t1 = np.arange(samples) * (2 * np.pi / omega) / samples
     t = np.concatenate([t1 + k * 2 * np.pi / omega for k in range(periods)])
-    ys = {c: np.tile(y, periods) for c, y in model.outputs(xdot).items()}
+    ys = {c: np.tile(y, periods) for c, y in model.outputs(x, xdot).items()}
     lin = {c: (point.linear[c] * np.exp(1j * omega * t)).real for c in ys}
-    gap = np.tile(plant.h0 - np.max(np.abs(model.closing(x)), axis=1), periods)
+    gap = np.tile(model.gaps(x).min(axis=1), periods)
     spot_t = spot = None
     s = result.spot
     if s is not None and np.isclose(s.freq_hz, point.freq_hz) and np.isclose(s.level, point.level):
         spot_t, spot = s.t, s.outputs
-    return TimeHistory(point.freq_hz, point.level, t, lin, ys, gap, plant.h0, spot_t, spot)
+    units = {c: QUANTITIES[q] for c, q in model.quantities.items()}
+    return TimeHistory(point.freq_hz, point.level, t, lin, ys, gap, plant.h0, spot_t, spot, units)

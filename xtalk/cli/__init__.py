@@ -165,7 +165,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--design", default=None, help="swept key to optimise (default: geometry.force_height if swept)")
     p.add_argument(
-        "--objective", default="v_peak_mps2", help="metric to minimise (default: v_peak_mps2, the cross-talk peak)"
+        "--objective",
+        default=None,
+        help="metric to minimise (default: v_peak_mps2, the cross-talk peak, on the paper's table; "
+        "ratio_peak[<first input>], its worst cross-axis ratio, on another machine)",
     )
     _study_options(p)
     p.set_defaults(func=cmd_sweep)
@@ -279,9 +282,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--levels", default="1,5,10,20", metavar="L1,L2,...", help="drive levels, multiples of drive.level")
     p.add_argument(
         "--drive",
-        choices=("e_h", "e_v", "both"),
-        default="e_h",
-        help="driven input (default e_h); both: e_h and e_v in phase, each level x drive.level",
+        default=None,
+        metavar="INPUT",
+        help="driven input: one of the case's inputs (default: its first, e_h on the paper's table), or both: "
+        "every input in phase, each level x drive.level",
     )
     p.add_argument("--at", default=None, metavar="FREQ,LEVEL", help="point of the time-history figure and spot check")
     p.add_argument("--no-plots", action="store_true", help="compute and print only")

@@ -88,29 +88,48 @@ def cmd_check(args: argparse.Namespace) -> int:
             files.append(plots.save(studyplots.check_time_figure(history, c.heading), out / "check_time.png"))
     data["files"] = [str(f) for f in files]
     h0 = result.h0
+    driven = result.drive_input
+    if driven == "both":
+        driven = f"{', '.join(result.inputs[:-1])} and {result.inputs[-1]} (in phase)"
+    # short column names of the paper's two sensors keep its table as it was
+    short = {"a_h_center": "a_h", "a_v_edge": "a_v"}
+    cols = [(c, short.get(c, c)) for c in result.channels]
+    width = {c: max(11, len(f"err {s} [%]")) for c, s in cols}
     lines = [
-        f"case {c.name}: nonlinear check, sine drive "
-        f"{'e_h and e_v (in phase)' if result.drive_input == 'both' else result.drive_input} = level x {result.e_d:g} V, "
+        f"case {c.name}: nonlinear check, sine drive {driven} = level x {result.e_d:g} V, "
         f"contact threshold {result.contact_fraction * h0 * 1e6:.2g} um ({100 * result.contact_fraction:g} % of "
         f"h0 = {h0 * 1e6:.3g} um)",
         "error: | |nonlinear| - |linear| | / |linear| of the amplitude at the drive frequency; "
         "h3: 3rd harmonic / fundamental",
-        f"{'f [Hz]':>8} {'level':>6} {'err a_h [%]':>11} {'err a_v [%]':>11} {'h3 a_h [%]':>10} {'h3 a_v [%]':>10} "
-        f"{'min gap [um]':>12}  note",
+        f"{'f [Hz]':>8} {'level':>6} "
+        + " ".join(f"{f'err {s} [%]':>{width[c]}}" for c, s in cols)
+        + " "
+        + " ".join(f"{f'h3 {s} [%]':>{width[c] - 1}}" for c, s in cols)
+        + f" {'min gap [um]':>12}  note",
     ]
     for p in result.points:
         if p.converged and not p.contact:
             e, hr = p.error, p.harmonic_ratio
             lines.append(
-                f"{p.freq_hz:>8.2f} {p.level:>6g} {100 * e['a_h_center']:>11.3f} {100 * e['a_v_edge']:>11.3f} "
-                f"{100 * hr['a_h_center'][1]:>10.3f} {100 * hr['a_v_edge'][1]:>10.3f} {p.min_gap_m * 1e6:>12.2f}"
+                f"{p.freq_hz:>8.2f} {p.level:>6g} "
+                + " ".join(f"{100 * e[c]:>{width[c]}.3f}" for c, _ in cols)
+                + " "
+                + " ".join(f"{100 * hr[c][1]:>{width[c] - 1}.3f}" for c, _ in cols)
+                + f" {p.min_gap_m * 1e6:>12.2f}"
+                + ("" if len(result.channels) == 2 else f"  film {p.min_gap_film}")
             )
         else:
             note = "film contact" if p.contact else f"no steady state ({p.method})"
             if not p.solved and p.contact:
                 note = "film contact (above the contact level)"
             gap = f"{p.min_gap_m * 1e6:>12.2f}" if np.isfinite(p.min_gap_m) else f"{'-':>12}"
-            lines.append(f"{p.freq_hz:>8.2f} {p.level:>6g} {'-':>11} {'-':>11} {'-':>10} {'-':>10} {gap}  {note}")
+            lines.append(
+                f"{p.freq_hz:>8.2f} {p.level:>6g} "
+                + " ".join(f"{'-':>{width[c]}}" for c, _ in cols)
+                + " "
+                + " ".join(f"{'-':>{width[c] - 1}}" for c, _ in cols)
+                + f" {gap}  {note}"
+            )
     for f, level in result.contacts:
         pts = result.by_frequency(f)
         hit = next(p for p in pts if p.contact and p.solved)
@@ -151,17 +170,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     import math
 
     from ..analysis import batch, budget, sweep
-    from ..machine import case
 
     c = _load(args)
     if not args.param:
         raise InputError("xtalk sweep: no --param given; expected one to three --param dotted.name=start:stop:n.")
-    axes = [sweep.parse_axis(t, force=args.force_large) for t in args.param]
+    axes = [sweep.parse_axis(t, force=args.force_large, case=c) for t in args.param]
     n = math.prod(a.values.size for a in axes)
+    lay = batch.layout(c)
     budget.check_study(
         f"--param {' '.join(args.param)} ({n:g} points)",
         n,
-        len(batch.METRICS) + len(axes),
+        len(lay.metrics) + len(axes),
         c["analysis.points"],
         args.force_large,
     )
@@ -171,8 +190,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if along not in names:
         raise InputError(f"--design {along!r}: not a swept key; expected one of {names}.")
     batch.check_scheduler(args.scheduler)
-    if args.objective not in batch.METRICS:
-        raise InputError(f"--objective {args.objective!r}: unknown metric; expected one of {list(batch.METRICS)}.")
+    objective = lay.objective if args.objective is None else args.objective
+    if objective not in lay.metrics:
+        raise InputError(f"--objective {objective!r}: unknown metric; expected one of {list(lay.metrics)}.")
     if args.chunk is not None and args.chunk < 1:
         raise InputError(f"--chunk {args.chunk}: expected a positive number of points per chunk.")
     out = _outdir(args, c.label)
@@ -196,7 +216,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return _interrupted(bar, store)
     bar.close()
     files = [_write_csv(result.table(), out / "sweep.csv")]
-    best = sweep.design(c, result, along, args.objective)
+    best = sweep.design(c, result, along, objective)
     marks = sweep.paper_marks(c, result.names, args.cases_dir)
     at_marks = batch.evaluate(c, result.names, list(marks.values())) if marks else {}
     if not args.no_plots:
@@ -204,19 +224,32 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         files.append(plots.save(studyplots.sweep_figure(result, best, marks, c.heading), out / "sweep_maps.png"))
         files.append(plots.save(studyplots.design_figure(result, best, marks, c.heading), out / "sweep_design.png"))
-    unit = case.SCHEMA[along].unit
+    unit = next(a.unit for a in axes if a.name == along)
     nom = best.nominal
+    units = {k: u for k, (u, _) in lay.metrics.items()}
     data = {
         "case": c.name,
         "axes": [{"name": a.name, "unit": a.unit, "values": a.values.tolist()} for a in axes],
         "n_points": int(result.points.shape[0]),
         "chunk": chunk,
-        "metric_units": {k: u for k, (u, _) in batch.METRICS.items()},
+        "metric_units": units,
+        "channels": [
+            {"input": i, "output": o, "peak_hz": hz, "peak": amp, "unit": units[amp]} for hz, amp, o, i in lay.channels
+        ],
+        "ratios": [
+            {
+                "input": lay.channels[test][3],
+                "test": lay.channels[test][2],
+                "metric": name,
+                "metric_hz": batch.hz_name(name),
+            }
+            for name, test, _ in lay.ratios
+        ],
         "design": {
             "along": along,
             "unit": unit,
             "objective": best.objective,
-            "objective_unit": batch.METRICS[best.objective][0],
+            "objective_unit": units[best.objective],
             "at": nom["at"],
             "optimum": nom["value"],
             "objective_at_optimum": nom["objective"],
@@ -241,15 +274,29 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     }
     m = result.metrics
     at = ", ".join(f"{k} = {v:.4g}" for k, v in nom["at"].items())
-    ou = batch.METRICS[best.objective][0]
+    ou = units[best.objective]
     text = [
-        f"case {c.name}: sweep of {' x '.join(f'{a.name} ({a.values.size})' for a in axes)} = {data['n_points']} points",
-        f"v_peak (cross-talk peak, a_v_edge under e_h): {m['v_peak_mps2'].min():.4g} to {m['v_peak_mps2'].max():.4g} m/s^2; "
-        f"its frequency {m['v_peak_hz'].min():.2f} to {m['v_peak_hz'].max():.2f} Hz",
-        f"h_peak: {m['h_peak_hz'].min():.2f} to {m['h_peak_hz'].max():.2f} Hz; worst cross-axis ratio up to {m['ratio_peak'].max():.4g}",
-        f"design: {along} minimising {best.objective}{' at ' + at if at else ''}: {_si(nom['value'], unit)} "
-        f"gives {nom['objective']:.4g} {ou} (case value {_si(nom['case_value'], unit)} gives {nom['case_objective']:.4g} {ou})",
+        f"case {c.name}: sweep of {' x '.join(f'{a.name} ({a.values.size})' for a in axes)} = {data['n_points']} points"
     ]
+    if lay.paper:
+        text += [
+            f"v_peak (cross-talk peak, a_v_edge under e_h): {m['v_peak_mps2'].min():.4g} to "
+            f"{m['v_peak_mps2'].max():.4g} m/s^2; its frequency {m['v_peak_hz'].min():.2f} to {m['v_peak_hz'].max():.2f} Hz",
+            f"h_peak: {m['h_peak_hz'].min():.2f} to {m['h_peak_hz'].max():.2f} Hz; worst cross-axis ratio up to "
+            f"{m['ratio_peak'].max():.4g}",
+        ]
+    else:
+        for name, test, _ in lay.ratios:
+            hz, amp, o, i = lay.channels[test]
+            text.append(
+                f"under {i}: {o} peak {m[amp].min():.4g} to {m[amp].max():.4g} {units[amp]} at "
+                f"{m[hz].min():.2f} to {m[hz].max():.2f} Hz; worst cross-axis ratio {m[name].min():.4g} to "
+                f"{m[name].max():.4g}"
+            )
+    text.append(
+        f"design: {along} minimising {best.objective}{' at ' + at if at else ''}: {_si(nom['value'], unit)} "
+        f"gives {nom['objective']:.4g} {ou} (case value {_si(nom['case_value'], unit)} gives {nom['case_objective']:.4g} {ou})"
+    )
     for name, row in data["paper_cases"].items():
         text.append(
             f"paper case {name:<5} on the map: v_peak {row['v_peak_mps2']:.4g} m/s^2 at {row['v_peak_hz']:.2f} Hz, "
@@ -269,7 +316,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     c = _load(args)
     if not args.vary:
         raise InputError("xtalk montecarlo: no --vary given; expected --vary dotted.name=normal:MEAN:STD (repeatable).")
-    dists = [montecarlo.parse_distribution(t) for t in args.vary]
+    dists = [montecarlo.parse_distribution(t, case=c) for t in args.vary]
+    lay = batch.layout(c)
     if args.samples < 1:
         raise InputError(f"--samples {args.samples}: expected a positive number of samples.")
     if args.chunk is not None and args.chunk < 1:
@@ -277,7 +325,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     budget.check_study(
         f"--samples {args.samples}",
         args.samples,
-        len(batch.METRICS) + len(dists),
+        len(lay.metrics) + len(dists),
         c["analysis.points"],
         args.force_large,
     )
@@ -327,7 +375,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         v = values[np.isfinite(values)]
         p5, p50, p95 = np.percentile(v, [5, 50, 95]) if v.size else (np.nan,) * 3
         stats[name] = {
-            "unit": batch.METRICS[name][0],
+            "unit": result.metric_units[name],
             "nominal": result.nominal[name],
             "mean": float(v.mean()) if v.size else float("nan"),
             "std": float(v.std()) if v.size else float("nan"),
@@ -349,20 +397,19 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         "files": [str(f) for f in files],
     }
     text = [f"case {c.name}: Monte Carlo, {args.samples} samples (seed {args.seed}) of " + ", ".join(args.vary)]
-    text.append(f"{'metric':<18} {'unit':<6} {'nominal':>10} {'p5':>10} {'p50':>10} {'p95':>10}")
-    for name in (
-        "h_peak_hz",
-        "h_peak_mps2",
-        "v_peak_hz",
-        "v_peak_mps2",
-        "ratio_peak",
-        "mode1_hz",
-        "mode2_hz",
-        "mode3_hz",
-    ):
+    if lay.paper:
+        shown = ("h_peak_hz", "h_peak_mps2", "v_peak_hz", "v_peak_mps2", "ratio_peak")
+    else:  # each drive's own-axis peak and worst cross-axis ratio (every channel is in the JSON and CSV)
+        shown = tuple(
+            x for name, test, _ in lay.ratios for x in (lay.channels[test][0], lay.channels[test][1], name)
+        ) or tuple(lay.channels[0][:2])
+    shown += ("mode1_hz", "mode2_hz", "mode3_hz")
+    width = max(18, *(len(n) for n in shown))
+    text.append(f"{'metric':<{width}} {'unit':<6} {'nominal':>10} {'p5':>10} {'p50':>10} {'p95':>10}")
+    for name in shown:
         s = stats[name]
         text.append(
-            f"{name:<18} {s['unit']:<6} {s['nominal']:>10.4g} {s['p5']:>10.4g} {s['p50']:>10.4g} {s['p95']:>10.4g}"
+            f"{name:<{width}} {s['unit']:<6} {s['nominal']:>10.4g} {s['p5']:>10.4g} {s['p50']:>10.4g} {s['p95']:>10.4g}"
         )
     for metric, by_key in result.sensitivity.items():
         ranked = sorted(by_key.items(), key=lambda kv: -kv[1][0])

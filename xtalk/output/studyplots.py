@@ -25,7 +25,7 @@ __all__ = [
 
 
 def check_time_figure(history: TimeHistory, title: str, ax: Any = None) -> Figure:
-    """Linear vs nonlinear steady-state accelerations and the smallest film gap at one point.
+    """Linear vs nonlinear steady-state sensor outputs and the smallest film gap at one point.
 
     Parameters
     ----------
@@ -34,7 +34,7 @@ def check_time_figure(history: TimeHistory, title: str, ax: Any = None) -> Figur
     title : str
         Figure title.
     ax : array of matplotlib Axes, optional
-        3 axes (two accelerations, the gap); default a new figure.
+        One axes per sensor and one for the gap; default a new figure.
 
     Returns
     -------
@@ -42,10 +42,11 @@ def check_time_figure(history: TimeHistory, title: str, ax: Any = None) -> Figur
         The figure.
 
     """
-    fig, axes, new = _panels(ax, 3, 1, sharex=True, figsize=(8, 7))
+    names = tuple(history.nonlinear)
+    fig, axes, new = _panels(ax, len(names) + 1, 1, sharex=True, figsize=(8, 1.2 + 1.9 * (len(names) + 1)))
     axes = axes[:, 0]
     t_ms = history.t * 1e3
-    for ax, name in zip(axes[:2], ("a_h_center", "a_v_edge"), strict=True):
+    for ax, name in zip(axes[:-1], names, strict=True):
         ax.plot(t_ms, history.linear[name], "--", color="0.4", label="linear model")
         ax.plot(t_ms, history.nonlinear[name], color="C0", label="nonlinear, periodic steady state")
         if history.spot is not None and history.spot_t is not None:
@@ -53,15 +54,16 @@ def check_time_figure(history: TimeHistory, title: str, ax: Any = None) -> Figur
             ax.plot(
                 history.spot_t[keep] * 1e3, history.spot[name][keep], ".", color="C1", ms=3, label="time-domain check"
             )
-        ax.set_ylabel(f"{LABELS.get(name, name)}\n[m/s²]", fontsize=9)
+        unit = history.units.get(name, "m/s^2").replace("^2", "²")
+        ax.set_ylabel(f"{LABELS.get(name, name)}\n[{unit}]", fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
-    axes[2].plot(t_ms, history.gap * 1e6, color="C2")
-    axes[2].axhline(history.h0 * 1e6, color="0.5", ls=":", label="h0")
-    axes[2].set_ylabel("smallest film gap [µm]", fontsize=9)
-    axes[2].set_xlabel("time [ms]")
-    axes[2].grid(True, alpha=0.3)
-    axes[2].legend(fontsize=8)
+    axes[-1].plot(t_ms, history.gap * 1e6, color="C2")
+    axes[-1].axhline(history.h0 * 1e6, color="0.5", ls=":", label="h0")
+    axes[-1].set_ylabel("smallest film gap [µm]", fontsize=9)
+    axes[-1].set_xlabel("time [ms]")
+    axes[-1].grid(True, alpha=0.3)
+    axes[-1].legend(fontsize=8)
     return _finish(
         fig, new, f"Linear vs nonlinear at {history.freq_hz:.4g} Hz, level {history.level:g}\n{title}", fontsize=9
     )
@@ -75,7 +77,7 @@ def check_error_figure(result: Check, ax: Any = None) -> Figure:
     result : Check
         The nonlinear check (:func:`xtalk.analysis.timedomain.check`).
     ax : array of matplotlib Axes, optional
-        One axes per channel; default a new figure.
+        One axes per channel (in rows of at most three); default a new figure.
 
     Returns
     -------
@@ -83,10 +85,16 @@ def check_error_figure(result: Check, ax: Any = None) -> Figure:
         The figure.
 
     """
-    fig, axes, new = _panels(ax, 1, len(result.channels), figsize=(5.5 * len(result.channels), 4.5))
+    n = len(result.channels)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, grid, new = _panels(ax, rows, cols, figsize=(5.5 * cols, 4.5 * rows))
+    axes = grid.ravel()
+    for extra in axes[n:]:  # a grid cell with no channel
+        extra.set_visible(False)
     cmap = plt.get_cmap("viridis")
     fmin, fmax = min(result.freqs_hz), max(result.freqs_hz)
-    for ax, name in zip(axes[0], result.channels, strict=True):
+    for ax, name in zip(axes[:n], result.channels, strict=True):
         for f in result.freqs_hz:
             pts = [p for p in result.by_frequency(f) if p.converged and not p.contact]
             color = cmap(0.0 if fmax == fmin else (f - fmin) / (fmax - fmin))
@@ -105,7 +113,7 @@ def check_error_figure(result: Check, ax: Any = None) -> Figure:
     if new:
         fig.subplots_adjust(wspace=0.35, top=0.86)
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(fmin, fmax))
-    fig.colorbar(sm, ax=axes[0].tolist(), label="frequency [Hz]")
+    fig.colorbar(sm, ax=axes[:n].tolist(), label="frequency [Hz]")
     if new:
         fig.suptitle(
             f"Nonlinear vs linear — {result.title}\n(dashed 1 %, dotted 5 %, red x: film contact)", fontsize=10
@@ -161,21 +169,26 @@ def check_envelope_figure(result: Check, ax: Any = None) -> Figure:
     return _finish(fig, new)
 
 
-def _units(name: str, values: np.ndarray) -> tuple[float, str]:
-    """Scale factor and unit to show a swept key's SI values readably (lengths in µm or mm)."""
-    from ..analysis.sweep import spec
+def _units(name: str, values: np.ndarray, unit: str | None = None) -> tuple[float, str]:
+    """Scale factor and unit to show a swept key's SI values readably (lengths in µm or mm).
 
-    unit = spec(name).unit
+    ``unit`` is the key's SI unit (an axis knows it, also for a key the case declares); without
+    it the schema's.
+    """
+    if unit is None:
+        from ..analysis.sweep import spec
+
+        unit = spec(name).unit
     if unit == "m":
         big = float(np.max(np.abs(values))) if np.size(values) else 1.0
         return (1e6, "µm") if big < 1e-3 else (1e3, "mm")
     return 1.0, unit
 
 
-def _display(name: str, values: np.ndarray) -> tuple[float, str]:
-    """Scale factor and axis label of a swept key."""
-    scale, unit = _units(name, values)
-    return scale, f"{name} [{unit}]"
+def _display(axis) -> tuple[float, str]:
+    """Scale factor and axis label of a swept axis."""
+    scale, unit = _units(axis.name, axis.values, axis.unit)
+    return scale, f"{axis.name} [{unit}]"
 
 
 def _mark_lines(ax, marks: dict, j: int, scale: float) -> None:
@@ -194,6 +207,33 @@ _SWEEP_PANELS = (
     ("ratio_peak", "worst cross-axis ratio |a_v|/|a_h| [1]", True),
     ("h_peak_hz", "horizontal peak frequency [Hz]", False),
 )
+
+
+def _sweep_panels(metrics) -> tuple[tuple[str, str, bool], ...]:
+    """The four map panels: the paper's, or on another machine each drive's worst cross-axis ratio."""
+    if "v_peak_mps2" in metrics:
+        return _SWEEP_PANELS
+    panels: list[tuple[str, str, bool]] = []
+    for m in metrics:
+        if m.startswith("ratio_peak["):
+            drive = m[len("ratio_peak[") : -1]
+            panels.append((m, f"worst cross-axis ratio under {drive} [1]", True))
+            panels.append((_frequency_of(m), f"frequency of the worst cross-axis ratio under {drive} [Hz]", False))
+    for m in metrics:  # a machine without own-axis sensors: its first peaks
+        if m.startswith("peak_") and not m.startswith("peak_hz"):
+            panels.append((m, m, True))
+    panels += [(f"mode{k}_hz", f"natural frequency {k} [Hz]", False) for k in (1, 2, 3, 4)]
+    return tuple(panels[:4])
+
+
+def _frequency_of(metric: str) -> str:
+    """The frequency metric that goes with an amplitude or ratio metric (the paper's: ``v_peak_hz``)."""
+    base, sep, rest = metric.partition("[")
+    if not sep:
+        return "v_peak_hz"
+    if base.startswith("ratio_peak"):
+        return f"ratio_peak_hz[{rest}"
+    return f"peak_hz[{rest}"
 
 
 def sweep_figure(result, design=None, marks: dict | None = None, title: str = "", ax: Any = None) -> Figure:
@@ -227,10 +267,11 @@ def sweep_figure(result, design=None, marks: dict | None = None, title: str = ""
     marks = marks or {}
     fig, axes, new = _panels(ax, 2, 2, figsize=(11, 8))
     names = result.names
+    panels = _sweep_panels(result.metrics)
     if len(names) == 1:
-        sx, lx = _display(names[0], result.axes[0].values)
+        sx, lx = _display(result.axes[0])
         x = result.axes[0].values * sx
-        for ax, (metric, label, log) in zip(axes.flat, _SWEEP_PANELS, strict=True):
+        for ax, (metric, label, log) in zip(axes.flat, panels, strict=True):
             y = result.map(metric)
             (ax.semilogy if log else ax.plot)(x, np.maximum(y, 1e-12) if log else y)
             _mark_lines(ax, marks, 0, sx)
@@ -241,11 +282,11 @@ def sweep_figure(result, design=None, marks: dict | None = None, title: str = ""
             ax.grid(True, alpha=0.3)
     else:
         ix, iy = 0, 1
-        sx, lx = _display(names[ix], result.axes[ix].values)
-        sy, ly = _display(names[iy], result.axes[iy].values)
+        sx, lx = _display(result.axes[ix])
+        sy, ly = _display(result.axes[iy])
         x, y = result.axes[ix].values * sx, result.axes[iy].values * sy
         middle = result.axes[2].values.size // 2 if len(names) == 3 else None
-        for ax, (metric, label, log) in zip(axes.flat, _SWEEP_PANELS, strict=True):
+        for ax, (metric, label, log) in zip(axes.flat, panels, strict=True):
             z = result.map(metric)
             if middle is not None:
                 z = z[:, :, middle]
@@ -272,7 +313,7 @@ def sweep_figure(result, design=None, marks: dict | None = None, title: str = ""
             ax.set_ylabel(ly)
             ax.set_title(label, fontsize=9)
         if middle is not None:
-            s3, l3 = _display(names[2], result.axes[2].values)
+            s3, l3 = _display(result.axes[2])
             title = f"{title}\n(at {l3} = {result.axes[2].values[middle] * s3:.4g})"
     return _finish(fig, new, f"Parameter map — {title}", fontsize=10)
 
@@ -281,7 +322,8 @@ def design_figure(result, design, marks: dict, title: str, ax: Any = None) -> Fi
     """The design answer: the objective along the optimised key for a few values of the other axis.
 
     Left: the objective (log scale) with the refined optimum at the case's values; right: the
-    cross-talk peak's frequency, which shows whether the key moves the peak or only its size.
+    frequency that goes with the objective (the paper's table: the cross-talk peak's), which
+    shows whether the key moves the peak or only its size.
 
     Parameters
     ----------
@@ -304,21 +346,25 @@ def design_figure(result, design, marks: dict, title: str, ax: Any = None) -> Fi
     """
     names = result.names
     j = names.index(design.along)
-    sa, la = _display(design.along, result.axes[j].values)
+    sa, la = _display(result.axes[j])
     x = result.axes[j].values * sa
     cube = np.moveaxis(result.map(design.objective), j, -1).reshape(-1, x.size)
-    freq = np.moveaxis(result.map("v_peak_hz"), j, -1).reshape(-1, x.size)
+    freq_name = _frequency_of(design.objective)
+    if freq_name not in result.metrics:
+        freq_name = "mode1_hz"
+    freq = np.moveaxis(result.map(freq_name), j, -1).reshape(-1, x.size)
+    unit_of = {a.name: a.unit for a in result.axes}
     fig, axes, new = _panels(ax, 1, 2, figsize=(11, 4.5))
     ax, bx = axes[0]
     rows = np.unique(np.linspace(0, cube.shape[0] - 1, min(5, cube.shape[0])).astype(int))
     for r in rows:
         parts = []
         for i, (n, v) in enumerate(zip(design.others, design.other_points[r], strict=True)):
-            scale, unit = _units(n, design.other_points[:, i])
+            scale, unit = _units(n, design.other_points[:, i], unit_of[n])
             parts.append(f"{n} = {v * scale:.3g} {unit}")
         label = ", ".join(parts)
         ax.semilogy(x, np.maximum(cube[r], 1e-15), label=label or design.objective)
-        bx.plot(x, freq[r], label=label or "v_peak_hz")
+        bx.plot(x, freq[r], label=label or freq_name)
     nom = design.nominal
     ax.plot(nom["value"] * sa, max(nom["objective"], 1e-15), "r*", ms=12, label=f"optimum {nom['value'] * sa:.3g}")
     ax.plot(
@@ -334,7 +380,7 @@ def design_figure(result, design, marks: dict, title: str, ax: Any = None) -> Fi
     ax.set_ylabel(f"{design.objective} (floored at 1e-15)")
     ax.set_title(f"minimising {design.objective} over {design.along}", fontsize=9)
     bx.set_xlabel(la)
-    bx.set_ylabel("frequency of the cross-talk peak [Hz]")
+    bx.set_ylabel("frequency of the cross-talk peak [Hz]" if freq_name == "v_peak_hz" else f"{freq_name} [Hz]")
     bx.set_title("does the key move the peak, or only its size?", fontsize=9)
     for a in (ax, bx):
         a.grid(True, which="both", alpha=0.3)
@@ -366,15 +412,23 @@ def montecarlo_figure(result, title: str, limit: float | None = None, ax: Any = 
     fig, axes, new = _panels(ax, 2, 3, figsize=(15, 8))
     lo, hi = min(result.percentiles), max(result.percentiles)
     mid = int(np.argsort(result.percentiles)[len(result.percentiles) // 2])
-    for ax, (curve, label) in zip(
-        axes[0],
-        (
+    if "a_v_edge/e_h" in result.envelope:
+        shown = (
             ("a_h_center/e_h", "|a_h_center / e_h| [(m/s²)/V]"),
             ("a_v_edge/e_h", "|a_v_edge / e_h| [(m/s²)/V]"),
             ("ratio", "cross-axis ratio |a_v|/|a_h| under e_h [1]"),
-        ),
-        strict=True,
-    ):
+        )
+        hist_metrics = ("v_peak_mps2", "v_peak_hz")
+    else:  # another machine: its first two sensors under its first drive, and that drive's ratio
+        units = result.curve_units or {}
+        curves = [c for c in result.envelope if c != "ratio"][:2]
+        curves += ["ratio"] if "ratio" in result.envelope else [c for c in result.envelope if c not in curves][:1]
+        shown = tuple(
+            (c, "worst cross-axis ratio [1]" if c == "ratio" else f"|{c}| [{units.get(c, '')}]".replace("^2", "²"))
+            for c in curves
+        )
+        hist_metrics = tuple((list(result.sensitivity) or list(result.metrics))[:2])
+    for ax, (curve, label) in zip(axes[0], shown, strict=False):
         band = result.envelope[curve]
         i_lo, i_hi = result.percentiles.index(lo), result.percentiles.index(hi)
         ax.fill_between(f, band[i_lo], band[i_hi], alpha=0.3, label=f"{lo:g}-{hi:g} %")
@@ -386,7 +440,7 @@ def montecarlo_figure(result, title: str, limit: float | None = None, ax: Any = 
         ax.set_title(label, fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    for ax, metric in zip(axes[1, :2], ("v_peak_mps2", "v_peak_hz"), strict=True):
+    for ax, metric in zip(axes[1, :2], hist_metrics, strict=False):
         v = result.metrics[metric]
         ax.hist(v[np.isfinite(v)], bins=50, color="C0", alpha=0.8)
         ax.axvline(result.nominal[metric], color="k", ls="--", label="nominal")
