@@ -49,6 +49,7 @@ __all__ = [
     "refuse_frf_options",
     "target_from_frf",
     "target_from_peaks",
+    "target_from_response",
 ]
 
 
@@ -176,25 +177,84 @@ def target_from_frf(
     where : str, optional
         What to name in error messages (default: the measurement's source).
     """
-    where = where or str(meas.source)
-    h = np.asarray(meas.response)
+    return target_from_response(
+        meas.omega,
+        meas.channels,
+        meas.response,
+        str(meas.source),
+        has_phase=bool(meas.has_phase),
+        coherence=meas.coherence,
+        averages=averages if averages is not None else getattr(meas, "averages", None),
+        noise=noise,
+        where=where,
+        averages_given=averages is not None,
+    )
+
+
+def target_from_response(
+    omega: np.ndarray,
+    channels: Sequence[tuple[str, str]],
+    response: np.ndarray,
+    source: str,
+    *,
+    has_phase: bool = True,
+    coherence: np.ndarray | None = None,
+    averages: int | None = None,
+    noise: float | None = None,
+    where: str | None = None,
+    averages_given: bool | None = None,
+) -> Target:
+    """An FRF on any channels of any case as a diagnosis target (the arrays of a measurement).
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        Frequencies, positive and increasing [rad/s].
+    channels : sequence of (str, str)
+        (output, input) of each column, named after the case's signals.
+    response : numpy.ndarray
+        Complex FRF, shape (n_omega, n_channels) [output unit / V].
+    source : str
+        Where the data came from (the target's ``source``).
+    has_phase : bool
+        Whether the phase is measured.
+    coherence : numpy.ndarray, optional
+        Coherence per point, shape like ``response`` [1].
+    averages : int, optional
+        Number of averages of the H1 estimate [1].
+    noise : float, optional
+        Relative RMS error of the complex FRF (``--noise``) [1].
+    where : str, optional
+        What to name in error messages (default ``source``).
+    averages_given : bool, optional
+        Whether ``averages`` was given by the user (``--averages``) rather than read from the
+        file (default: when it is given).
+
+    Returns
+    -------
+    Target
+        An ``frf`` target with the noise of every point (module docstring for the order of its sources).
+    """
+    where = where or str(source)
+    averages_given = averages is not None if averages_given is None else averages_given
+    h = np.asarray(response)
     if np.any(np.abs(h) == 0):
         raise InputError(f"{where}: the FRF has exact zeros; expected non-zero responses on every channel.")
     if noise is not None and not (math.isfinite(noise) and noise > 0):
         raise InputError(f"--noise {noise!r}: expected a positive relative noise level, e.g. 0.01 for 1 %.")
-    if noise is not None and averages is not None:
+    if noise is not None and averages_given:
         raise InputError(
             f"{where}: --noise {noise!r} and --averages {averages!r} both set the noise; expected one of them."
         )
-    if averages is not None and meas.coherence is None:
+    if averages_given and coherence is None:
         raise InputError(
             f"{where}: --averages {averages!r} needs the coherence of each point, which this file does not carry; "
             "expected a file with coherence (a :coh column or UFF function type 6), or --noise instead."
         )
-    n_avg = averages if averages is not None else getattr(meas, "averages", None)
+    n_avg = averages
     if n_avg is not None and (isinstance(n_avg, bool) or int(n_avg) != n_avg or n_avg < 1):
         raise InputError(f"--averages {n_avg!r}: expected a whole number of averages >= 1.")
-    coh = None if meas.coherence is None else np.asarray(meas.coherence)
+    coh = None if coherence is None else np.asarray(coherence)
     if noise is not None:
         sigma = max(noise / math.sqrt(2.0), NOISE_FLOOR)
         weight = np.full(h.shape, 1.0 / sigma)
@@ -226,7 +286,7 @@ def target_from_frf(
             label += ", weighted by sqrt(coherence)"
     if not np.any(weight > 0):
         raise InputError(f"{where}: no point has non-zero coherence; expected a usable measurement.")
-    lost = [f"{o}/{i}" for j, (o, i) in enumerate(meas.channels) if not np.any(weight[:, j] > 0)]
+    lost = [f"{o}/{i}" for j, (o, i) in enumerate(channels) if not np.any(weight[:, j] > 0)]
     if lost:  # the fit would silently ignore these channels
         raise InputError(
             f"{where}: channel(s) {', '.join(lost)} have coherence too low at every frequency, so the diagnosis "
@@ -235,15 +295,15 @@ def target_from_frf(
     empty = np.zeros(0)
     return Target(
         "frf",
-        tuple(meas.channels),
-        np.asarray(meas.omega),
+        tuple(tuple(c) for c in channels),
+        np.asarray(omega, dtype=float),
         h,
-        bool(meas.has_phase),
+        bool(has_phase),
         weight,
         empty,
         empty,
         0.0,
-        str(meas.source),
+        str(source),
         float(sigma),
         label,
         False,
