@@ -12,6 +12,10 @@ Two sources, one form (:class:`Candidate`: dotted keys with ranges, applied thro
   stands for (``geometry.force_height`` of ``force_height``, ``bearing.supply_pressure`` of
   ``supply_pressure``) are left to the effect when effects are candidates too.
 
+An effect needs the parts it acts on (``[machine.targets]``: the table that bends, the housing
+that rocks, the edge sensor...); one the machine cannot take is left out of the candidates, with
+the reason (:func:`left_out`), and refused when named explicitly.
+
 The plausible range of a deviation is a factor on the case's value (:data:`DEFAULT_FACTORS`,
 ±50 %), narrower or wider where the physics of the key says so (:data:`FACTORS_BY_UNIT`,
 :data:`FACTORS_BY_KEY`), or an absolute half-width for values that are zero by design
@@ -38,9 +42,11 @@ __all__ = [
     "FitParam",
     "build",
     "effect_candidate",
+    "left_out",
     "parameter_candidate",
     "suspect_keys",
     "unit_of",
+    "unusable",
 ]
 
 #: Default plausible range of an assumed or calibrated value, as factors on it [1]: ±50 %.
@@ -191,6 +197,59 @@ def effect_candidate(case: Case, eid: str) -> Candidate:
     return Candidate(eid, "effect", tuple(params), fixed, effect.title, dict(effect.ties))
 
 
+def unusable(case: Case, eid: str) -> str | None:
+    """Why an effect of the library cannot be added to this case's machine; None if it can.
+
+    The effect is added at its neutral values and the plant assembled (a few milliseconds), so
+    whatever the effect needs of the machine (``[machine.targets]`` roles, a film group, a
+    voltage amplifier) is checked by the model itself.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    eid : str
+        Effect id in :data:`xtalk.machine.effects.LIBRARY`.
+
+    Returns
+    -------
+    str or None
+        The reason (the model's own message), or None.
+    """
+    from ..machine.model import assemble
+
+    try:
+        c = effect_candidate(case, eid)
+        assemble(case.with_values({**{p.key: p.start for p in c.params}, **c.fixed}, source="candidates"))
+    except (InputError, ValueError, KeyError) as exc:  # what the effect asks of a machine that lacks it
+        return str(exc).strip("'\"")
+    return None
+
+
+def left_out(case: Case, which: str | Sequence[str] = "all") -> dict[str, str]:
+    """Effects a diagnosis of ``which`` would consider but this machine cannot take, with the reason.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    which : str or sequence of str
+        As in :func:`build`; explicitly named effects are refused by :func:`build` instead.
+
+    Returns
+    -------
+    dict
+        Effect id -> reason, in library order.
+    """
+    if not isinstance(which, str) or which == "parameters":
+        return {}
+    out = {}
+    for eid in fx.LIBRARY:
+        if eid not in case.effects and (why := unusable(case, eid)) is not None:
+            out[eid] = why
+    return out
+
+
 def suspect_keys(case: Case) -> list[str]:
     """Numeric case keys whose source says assumed or calibrated (or set for this run), in schema order.
 
@@ -267,15 +326,16 @@ def build(case: Case, which: str | Sequence[str] = "all") -> list[Candidate]:
     Returns
     -------
     list of Candidate
-        The library's effects in its order (parameter effects first), then the parameter
-        deviations: an exact tie (data that cannot tell them apart, such as squeeze-film damping and
+        The library's effects in its order (parameter effects first; those the machine cannot
+        take left out, :func:`left_out`), then the parameter deviations: an exact tie (data that cannot tell them apart, such as squeeze-film damping and
         a larger ``bearing.damping``) goes to the earlier one and is reported as a tie.
     """
     effects_on = [e for e in fx.LIBRARY if e not in case.effects]
     if isinstance(which, str):
         if which not in ("all", "effects", "parameters"):
             raise InputError(f"--candidates {which!r}: expected effects, parameters or all.")
-        eids = effects_on if which in ("all", "effects") else []
+        skip = left_out(case, which)
+        eids = [e for e in effects_on if e not in skip] if which in ("all", "effects") else []
         keys = suspect_keys(case) if which in ("all", "parameters") else []
     else:
         ids = list(which)
@@ -287,6 +347,13 @@ def build(case: Case, which: str | Sequence[str] = "all") -> list[Candidate]:
             )
         eids = [i for i in ids if i in fx.LIBRARY]
         keys = [i for i in ids if i not in fx.LIBRARY]
+        cannot = {e: why for e in eids if (why := unusable(case, e)) is not None}
+        if cannot:
+            raise InputError(
+                f"--effects: case {case.name} cannot take "
+                + "; ".join(f"{e} ({why})" for e, why in cannot.items())
+                + ". Expected effects whose parts the machine has ([machine.targets]), or dotted case keys."
+            )
         bad = [k for k in keys if k.startswith(EXCLUDED_PREFIXES) or isinstance(case.values[k].si, str)]
         if bad:
             raise InputError(

@@ -220,6 +220,8 @@ class Diagnosis:
     holdout_cases : tuple of Case
         Per hold-out fold, the updated case as fitted without that fold's points (empty without
         steps or a hold-out).
+    left_out : dict
+        Effects the machine cannot take (not candidates), with the reason.
     """
 
     case: Case
@@ -240,6 +242,7 @@ class Diagnosis:
     fits: int = 0
     seconds: float = 0.0
     holdout_cases: tuple[Case, ...] = ()
+    left_out: dict[str, str] = field(default_factory=dict)
 
     @property
     def named(self) -> list[str]:
@@ -455,7 +458,9 @@ def _diagnose(
     case: Case, target: Target, candidates: str | Sequence[str] | None, progress: Callable[[str], None] | None
 ) -> Diagnosis:
     t_start = time.perf_counter()
-    pool_list = cand.build(case, candidates if candidates else "all")
+    which = candidates if candidates else "all"
+    pool_list = cand.build(case, which)
+    skipped = cand.left_out(case, which)
     pool = {c.id: c for c in pool_list}
     order = list(pool)
     m = n_residuals(target)
@@ -549,6 +554,7 @@ def _diagnose(
         n_fits,
         time.perf_counter() - t_start,
         hold_cases,
+        skipped,
     )
 
 

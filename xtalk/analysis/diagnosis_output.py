@@ -139,6 +139,7 @@ def summary(result: Diagnosis, updated_path: str | None = None) -> dict:
         "noise_estimate": t.noise,
         "chi2_per_point": result.chi2_per_point,
         "candidates": list(result.candidate_ids),
+        "left_out": [{"id": e, "reason": why} for e, why in result.left_out.items()],
         "candidate_fits": result.fits,
         "model_evaluations": result.nfev,
         "seconds": result.seconds,

@@ -437,10 +437,12 @@ def pick_rows(rows: Sequence[Any], row: str | None, where: str) -> list[Any]:
 
 
 def check_band(case: Case, target: Target) -> None:
-    """Refuse measured peaks the model cannot be compared with.
+    """Refuse a measurement the model cannot be compared with.
 
-    Peaks outside the analysis band, or of a channel that is zero by symmetry
-    (:func:`xtalk.analysis.frequency.structural_zeros`), have no model peak to pair with.
+    A channel the model does not have (another machine's signal names: the paper's peak rows
+    against another case); measured peaks outside the analysis band, or of a channel that is
+    zero by symmetry (:func:`xtalk.analysis.frequency.structural_zeros`), have no model peak to
+    pair with.
 
     Parameters
     ----------
@@ -450,11 +452,18 @@ def check_band(case: Case, target: Target) -> None:
         The measurement; only a peak table is checked.
 
     """
+    lin = linearize(assemble(case))
+    foreign = [f"{o}/{i}" for o, i in target.channels if o not in lin.outputs or i not in lin.inputs]
+    if foreign:
+        raise InputError(
+            f"{target.source}: channel(s) {', '.join(foreign)} are not signals of case {case.name} (its inputs: "
+            f"{', '.join(lin.inputs)}; its sensors: {', '.join(lin.sensors or lin.outputs)}); expected a measurement "
+            "of this machine, its channels named <sensor>/<input>."
+        )
     if target.kind != "peaks":
         return
     from .frequency import grid, structural_zeros
 
-    lin = linearize(assemble(case))
     zero = structural_zeros(lin, frf(lin, grid(case)))
     for o, i in target.channels:
         if o in lin.outputs and i in lin.inputs and zero[lin.output(o), lin.input(i)]:

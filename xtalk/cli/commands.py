@@ -411,10 +411,19 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     """Compare with a measurement, name and validate what explains it, write the updated case."""
     from ..analysis import budget, diagnose
     from ..io.paper import measured_path
+    from ..machine import model
     from ..output import plots
+    from ..output.summary import is_paper_layout
 
     c = _load(args)
+    shipped = str(args.measured).startswith("paper:")
     args.measured = measured_path(args.measured)
+    if shipped and not is_paper_layout(model.linearize(model.assemble(c))):
+        raise InputError(
+            f"--measured paper:...: the paper's measured rows are of its two-axis table (inputs e_h, e_v; sensors "
+            f"a_h_center, a_v_edge: cases basic, afl, oft), not of case {c.name}; expected a measured FRF of this "
+            f"machine, e.g. --measured m.csv written by `xtalk frf --case {c.name} --csv m.csv`."
+        )
     target = diagnose.load_target(args.measured, args.row, args.noise, args.averages)
     if target.kind == "peaks":  # every model evaluation searches the peaks on the case's grid
         budget.check_grid(c, args.force_large, evaluations=budget.DIAGNOSIS_EVALUATIONS)
@@ -471,6 +480,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             lines.append(f"         {key} = {v:.4g} {diagnose.unit_of(key)} (final joint fit; {at:.4g} at this step)")
     for a in result.ambiguous:
         lines.append(f"ambiguous: {a['note']}")
+    for eid, why in result.left_out.items():
+        lines.append(f"left out: effect {eid}, which this machine cannot take ({why})")
     lines += ["", f"verdict: {result.verdict}. {result.verdict_text}"]
     lines += [f"  remains: {r}" for r in result.remaining]
     lines += [f"wrote {f}" for f in data["files"]]
