@@ -138,7 +138,8 @@ def simulate(
     plant : Plant
         The plant.
     e : numpy.ndarray
-        Drive samples, shape (n_samples, 2, n_runs), inputs ``(e_h, e_v)`` at times ``k dt`` [V].
+        Drive samples, shape (n_samples, n_inputs, n_runs), the plant's inputs in order
+        (``(e_h, e_v)`` on the paper's table) at times ``k dt`` [V].
     dt : float
         Sample interval [s].
     outputs : sequence of str, optional
@@ -157,14 +158,16 @@ def simulate(
     Raises
     ------
     InputError
-        If a film gap falls below ``CONTACT_FRACTION`` of h0 (metal contact; Eq. (2) does not hold).
+        If a film gap falls below ``CONTACT_FRACTION`` of its h0 (metal contact; Eq. (2) does not hold).
     """
     lin = linearize(plant) if lin is None else lin
     st = stepper(lin, dt)
-    n_samples, _, runs = e.shape
+    n_samples, n_in, runs = e.shape
+    if n_in != len(lin.inputs):
+        raise ValueError(f"simulate: e has {n_in} inputs; expected {len(lin.inputs)} ({', '.join(lin.inputs)})")
     nx = lin.A.shape[0]
     x0 = plant.x0[:, None]
-    zero_e = np.zeros((2, runs))
+    zero_e = np.zeros((n_in, runs))
     a = lin.A
 
     def remainder(xi: np.ndarray) -> np.ndarray:
@@ -174,21 +177,23 @@ def simulate(
     if outputs is None:
         names = plant.states
         c_out = np.eye(nx)
-        d_out = np.zeros((nx, 2))
+        d_out = np.zeros((nx, n_in))
         r_out = np.zeros((nx, nx))
     else:
         names = tuple(outputs)
         rows = [lin.output(o) for o in names]
         c_out, d_out = lin.C[rows], lin.D[rows]
-        # accelerations come from the state derivative: add the nonlinear part of it
+        # accelerations come from the state derivative: add the nonlinear part of it (a velocity
+        # or displacement sensor is linear in the state, which lin.C already maps exactly)
         r_out = np.zeros((len(names), nx))
         n = plant.n_dof
         for j, o in enumerate(names):
-            if o in plant.sensors:
+            if o in plant.sensors and plant.quantities.get(o, "acceleration") == "acceleration":
                 r_out[j, n : 2 * n] = plant.sensors[o]
     p1b, p2b = st.P1 @ lin.B, st.P2 @ lin.B
     film_rows = plant.film_rows
     film_names = [f.name for f in plant.films]
+    film_h0 = np.asarray(plant.film_h0, dtype=float)[None, :, None]  # each film's own h0 [m]
     ndof = plant.n_dof
     xi = np.zeros((nx, runs)) if start is None else np.array(start, dtype=float)
     n_now = remainder(xi)
@@ -213,15 +218,21 @@ def simulate(
             n_prev, n_now = n_now, remainder(xi)
             k_step += 1
         if film_rows.size:
-            gaps = plant.h0 - np.abs(np.einsum("fd,kdr->kfr", film_rows, x0[:ndof] + xs[:, :ndof]))
+            gaps = film_h0 - np.abs(np.einsum("fd,kdr->kfr", film_rows, x0[:ndof] + xs[:, :ndof]))
             low = np.unravel_index(np.argmin(np.nan_to_num(gaps, nan=-np.inf)), gaps.shape)
             if gaps[low] < min_gap or not np.isfinite(gaps[low]):
                 min_gap, min_film = float(gaps[low]), film_names[low[1]]
-            if not min_gap >= CONTACT_FRACTION * plant.h0:
+            # contact of any film, each against its own h0
+            touch = np.nan_to_num(gaps / film_h0, nan=-np.inf).min(axis=(0, 2))
+            if not np.all(touch >= CONTACT_FRACTION):
+                f = int(np.argmin(touch))
+                k = int(np.argmin(np.nan_to_num(gaps[:, f], nan=-np.inf)) // runs)
+                h0_f = float(film_h0[0, f, 0])
                 raise InputError(
-                    f"film contact: the gap of film pair {min_film} fell to {max(min_gap, 0.0) * 1e6:.3g} um "
-                    f"(below {CONTACT_FRACTION:.0%} of h0 = {plant.h0 * 1e6:.3g} um) at t = {(c0 + low[0]) * dt:.3g} s, "
-                    "where Eq. (2) without contact no longer holds; expected a lower drive level."
+                    f"film contact: the gap of film pair {film_names[f]} fell to "
+                    f"{max(float(np.nanmin(gaps[:, f])), 0.0) * 1e6:.3g} um (below {CONTACT_FRACTION:.0%} of its "
+                    f"h0 = {h0_f * 1e6:.3g} um) at t = {(c0 + k) * dt:.3g} s, where Eq. (2) without contact no longer "
+                    "holds; expected a lower drive level."
                 )
         lo = max(c0, keep_from)
         if lo < c1:
@@ -240,7 +251,7 @@ def simulate(
 def periodic_start(lin: Linear, st: Stepper, e: np.ndarray) -> np.ndarray:
     """Initial state of the periodic steady state of the *linear* recursion under periodic drive samples.
 
-    The drive ``e`` (n_samples, 2, n_runs) is taken as one period. The recursion ``x_{k+1} = E x_k +
+    The drive ``e`` (n_samples, n_inputs, n_runs) is taken as one period. The recursion ``x_{k+1} = E x_k +
     G0 u_k + G1 u_{k+1}`` (``G0 = (P1 - P2) B``, ``G1 = P2 B``) is solved per DFT bin,
     ``X_m = (z_m I - E)^-1 (G0 + z_m G1) U_m`` with ``z_m = exp(2 pi j m / n)``, and ``x_0 = mean_m X_m``.
     Only bins where the drive has content are solved.
@@ -252,7 +263,7 @@ def periodic_start(lin: Linear, st: Stepper, e: np.ndarray) -> np.ndarray:
     st : Stepper
         The exponential stepper of ``lin`` (:func:`stepper`).
     e : numpy.ndarray
-        One period of drive samples, shape (n_samples, 2, n_runs) [V].
+        One period of drive samples, shape (n_samples, n_inputs, n_runs) [V].
 
     Returns
     -------
@@ -261,7 +272,7 @@ def periodic_start(lin: Linear, st: Stepper, e: np.ndarray) -> np.ndarray:
 
     """
     n = e.shape[0]
-    u = np.fft.rfft(e, axis=0)  # (n_bins, 2, runs)
+    u = np.fft.rfft(e, axis=0)  # (n_bins, n_inputs, runs)
     live = np.flatnonzero(np.any(np.abs(u) > 0, axis=(1, 2)))
     live = live[live > 0]
     nx = lin.A.shape[0]

@@ -5,7 +5,8 @@ averaging error, no film nonlinearity. This module runs the test a data-acquisit
 on a real table, on the **nonlinear** model (:func:`xtalk.machine.model.rhs_many`: every film with its full
 Eq. (2) load, both coil circuits, the same bodies and damping):
 
-**Drive.** Each input in turn (``e_h``, then ``e_v``, as the channels ask) gets Gaussian random
+**Drive.** Each input in turn (the model's inputs the channels ask for: ``e_h`` then ``e_v`` on
+the paper's table, ``e_x``, ``e_y``, ``e_z`` on a three-axis one) gets Gaussian random
 voltage with a flat spectrum over the band ``[fmin, fmax]`` (widened by :data:`EDGE_LINES` lines
 on each side, so that no returned line sits on the drive's edge) and nothing outside it,
 synthesised in the frequency domain (:func:`random_drive`), with RMS = ``level`` x
@@ -59,13 +60,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
-from ..io.measurement import DEFAULT_CHANNELS, Measurement, parse_channels, unit_for
+from ..io.measurement import DEFAULT_CHANNELS, Measurement
 from ..machine.case import Case
-from ..machine.model import assemble, linearize
+from ..machine.model import Linear, assemble, linearize
 from . import budget
 from .integrator import POLE_OVERSAMPLING, periodic_start, simulate, stepper
 
@@ -135,8 +137,18 @@ class RandomTest:
 
     Attributes
     ----------
-    measurement : Measurement
-        H1 and coherence per channel on the Welch lines inside the band, with ``averages``.
+    omega : numpy.ndarray
+        The Welch lines inside the band [rad/s].
+    channels : tuple of (str, str)
+        (output, input) of each estimate, named after the case's signals.
+    h1 : numpy.ndarray
+        H1 estimate per line and channel, shape (n_omega, n_channels) [output unit / V].
+    coherence : numpy.ndarray
+        Coherence per line and channel, shape like ``h1`` [1].
+    units : tuple of str
+        FRF unit of each channel (``(m/s^2)/V``...).
+    source : str
+        What was run (the measurement's source).
     level : float
         Drive RMS as a multiple of ``drive.level`` [1].
     drive_rms : float
@@ -169,7 +181,12 @@ class RandomTest:
         Initial film thickness of the plant [m].
     """
 
-    measurement: Measurement
+    omega: np.ndarray
+    channels: tuple[tuple[str, str], ...]
+    h1: np.ndarray
+    coherence: np.ndarray
+    units: tuple[str, ...]
+    source: str
     level: float
     drive_rms: float
     band_hz: tuple[float, float]
@@ -185,6 +202,13 @@ class RandomTest:
     min_gap: float
     min_gap_film: str
     h0: float
+
+    @property
+    def measurement(self) -> Measurement:
+        """H1 and coherence per channel on the Welch lines inside the band, with ``averages``."""
+        return Measurement(
+            self.omega, self.channels, self.h1, True, self.coherence, self.source, self.units, self.averages
+        )
 
     def to_dict(self) -> dict:
         """Plain-JSON summary (no arrays)."""
@@ -204,9 +228,9 @@ class RandomTest:
             "min_gap_m": self.min_gap,
             "min_gap_film": self.min_gap_film,
             "min_gap_over_h0": self.min_gap / self.h0,
-            "channels": list(self.measurement.names),
-            "points": int(self.measurement.omega.size),
-            "min_coherence": float(self.measurement.coherence.min()),
+            "channels": [f"{o}/{i}" for o, i in self.channels],
+            "points": int(self.omega.size),
+            "min_coherence": float(self.coherence.min()),
         }
 
 
@@ -224,7 +248,7 @@ def _count(name: str, value: int, expected: str) -> int:
 
 def random_test(
     case: Case,
-    channels: Sequence[tuple[str, str]] | Sequence[str] | str = DEFAULT_CHANNELS,
+    channels: Sequence[tuple[str, str]] | Sequence[str] | str | None = None,
     level: float = 1.0,
     averages: int = AVERAGES,
     resolution: float | None = None,
@@ -242,8 +266,10 @@ def random_test(
     ----------
     case : Case
         The table (effects included).
-    channels : sequence of (output, input) or "output/input" strings
-        Channels to estimate; each input among them is driven in turn (default: both sensors under e_h).
+    channels : sequence of (output, input) or "output/input" strings, optional
+        Channels to estimate, named after the case's signals; each input among them is driven in
+        turn (default: on the paper's table both sensors under e_h, on another machine every
+        sensor under every input).
     level : float
         Drive RMS as a multiple of the case's ``drive.level`` [1].
     averages : int
@@ -303,18 +329,15 @@ def random_test(
             f"resolution (--resolution) {resolution:g} Hz: the band {fmin:g}-{fmax:g} Hz is narrower than two "
             "resolution steps; expected a finer resolution or a wider band."
         )
-    chans = parse_channels(channels, where="channels (--channels)")
+    plant = assemble(case)
+    lin = linearize(plant)
+    chans = _channels(lin, channels, "channels (--channels)")
     records = (
         math.ceil(averages / SEGMENTS_PER_RECORD)
         if records is None
         else _count("records", records, "a positive integer number of records")
     )
     records = min(records, averages)
-    plant = assemble(case)
-    lin = linearize(plant)
-    for out, _ in chans:
-        if out not in lin.outputs:
-            raise InputError(f"channels (--channels): the model has no output {out}.")
     lam = np.linalg.eigvals(lin.A)
     sigma = float(np.min(-lam.real))
     if not sigma > 0:
@@ -349,7 +372,7 @@ def random_test(
     rng = np.random.default_rng(seed)
     drive_rms = level * float(case["drive.level"])
     signal = random_drive(rng, runs, total_n, dt, (f_lo, f_hi), drive_rms)
-    e = np.zeros((total_n, 2, runs))
+    e = np.zeros((total_n, len(lin.inputs), runs))
     for k, inp in enumerate(inputs):
         cols = slice(k * records, (k + 1) * records)
         e[:, lin.input(inp), cols] = signal[cols].T
@@ -391,11 +414,14 @@ def random_test(
         f"virtual random test: {case.name}, level {level:g} ({drive_rms:.4g} V RMS) {fmin:g}-{fmax:g} Hz, "
         f"{averages} avg, df {resolution:g} Hz, noise {sensor_noise:g}, seed {seed}"
     )
-    m = Measurement(
-        2 * np.pi * freqs[keep], chans, h1, True, coh, source, tuple(unit_for(o) for o, _ in chans), averages
-    )
+    units = {o: u for o, u in zip(lin.outputs, lin.output_units, strict=True)}
     return RandomTest(
-        m,
+        2 * np.pi * freqs[keep],
+        chans,
+        h1,
+        coh,
+        tuple(frf_unit(units[o]) for o, _ in chans),
+        source,
         level,
         drive_rms,
         (fmin, fmax),
@@ -412,6 +438,47 @@ def random_test(
         sim.min_gap_film,
         plant.h0,
     )
+
+
+def frf_unit(unit: str) -> str:
+    """The FRF unit of an output of unit ``unit`` per input volt, e.g. ``(m/s^2)/V`` for ``m/s^2``.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit of the output.
+
+    """
+    return f"({unit})/V" if "/" in unit else f"{unit}/V"
+
+
+def _channels(lin: Linear, channels: Any, where: str) -> tuple[tuple[str, str], ...]:
+    """Channels named after the model's own signals (the paper's table: as measurements name them)."""
+    if channels is None:
+        if lin.inputs[:2] == ("e_h", "e_v") and set(DEFAULT_CHANNELS) <= set(_pairs(lin)):
+            return DEFAULT_CHANNELS
+        sensors = lin.sensors or tuple(o for o, u in zip(lin.outputs, lin.output_units, strict=True) if u == "m/s^2")
+        return tuple((o, i) for i in lin.inputs for o in sensors)
+    items = [t.strip() for t in channels.split(",")] if isinstance(channels, str) else list(channels)
+    out: list[tuple[str, str]] = []
+    for item in items:
+        pair = tuple(item.split("/")) if isinstance(item, str) else tuple(item)
+        if len(pair) != 2 or pair[0] not in lin.outputs or pair[1] not in lin.inputs:
+            raise InputError(
+                f"{where}: {item!r} is not a channel of the model; expected <output>/<input> with output one of "
+                f"{', '.join(lin.outputs)} and input one of {', '.join(lin.inputs)}, e.g. "
+                f"{(lin.sensors or lin.outputs)[0]}/{lin.inputs[0]}."
+            )
+        if pair in out:
+            raise InputError(f"{where}: channel {'/'.join(pair)} is given twice.")
+        out.append((str(pair[0]), str(pair[1])))
+    if not out:
+        raise InputError(f"{where}: no channel given; expected e.g. {(lin.sensors or lin.outputs)[0]}/{lin.inputs[0]}.")
+    return tuple(out)
+
+
+def _pairs(lin: Linear) -> list[tuple[str, str]]:
+    return [(o, i) for o in lin.outputs for i in lin.inputs]
 
 
 def _welch_pooled(

@@ -278,7 +278,6 @@ def _write_measurement(args: argparse.Namespace, m) -> tuple[Path, str]:
 def _frf_h1(args: argparse.Namespace) -> int:
     """``xtalk frf --estimate h1``: H1 and coherence of a virtual random test on the nonlinear model."""
     from ..analysis import virtualtest
-    from ..io import measurement
 
     for opt, why in (
         ("noise", "use --sensor-noise for the virtual test's sensor noise"),
@@ -294,10 +293,9 @@ def _frf_h1(args: argparse.Namespace) -> int:
     if args.binary and args.uff is None:
         raise InputError("--binary applies to --uff only (binary UFF 58b).")
     c = _load(args)
-    channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
     r = virtualtest.random_test(
         c,
-        channels,
+        args.channels,  # named after the case's own signals (default: the model's sensors under its inputs)
         level=1.0 if args.level is None else args.level,
         averages=virtualtest.AVERAGES if args.averages is None else args.averages,
         resolution=args.resolution,
