@@ -148,7 +148,14 @@ class MetricLayout:
     sensitivity: tuple[str, ...]
 
     def curve_data(self, mag: np.ndarray) -> np.ndarray:
-        """Envelope curves per point from |H| of the channels (P, K, m): shape (P, C, K)."""
+        """Envelope curves per point, shape (P, C, K).
+
+        Parameters
+        ----------
+        mag : numpy.ndarray
+            |H| of the layout's channels, shape (P, K, m) [output unit / V].
+
+        """
         n_first = sum(1 for _, _, _, i in self.channels if i == self.channels[0][3])
         parts = [mag[:, :, j] for j in range(n_first)]
         if len(self.curves) > n_first:
@@ -539,7 +546,16 @@ def _metrics(
 
 
 def hz_name(ratio_name: str) -> str:
-    """The frequency metric of a ratio metric: ``ratio_peak`` -> ``ratio_peak_hz``, ``ratio_peak[e_x]`` -> ``ratio_peak_hz[e_x]``."""
+    """The frequency metric of a ratio metric.
+
+    ``ratio_peak`` -> ``ratio_peak_hz``, ``ratio_peak[e_x]`` -> ``ratio_peak_hz[e_x]``.
+
+    Parameters
+    ----------
+    ratio_name : str
+        Name of the ratio metric.
+
+    """
     base, sep, rest = ratio_name.partition("[")
     return f"{base}_hz{sep}{rest}"
 

@@ -91,8 +91,10 @@ def cmd_check(args: argparse.Namespace) -> int:
     driven = result.drive_input
     if driven == "both":
         driven = f"{', '.join(result.inputs[:-1])} and {result.inputs[-1]} (in phase)"
-    # short column names of the paper's two sensors keep its table as it was
+    # short column names of the paper's two sensors keep its table as it was; another machine's
+    # rows also name the film with the smallest gap
     short = {"a_h_center": "a_h", "a_v_edge": "a_v"}
+    paper = result.channels == tuple(short)
     cols = [(c, short.get(c, c)) for c in result.channels]
     width = {c: max(11, len(f"err {s} [%]")) for c, s in cols}
     lines = [
@@ -116,7 +118,7 @@ def cmd_check(args: argparse.Namespace) -> int:
                 + " "
                 + " ".join(f"{100 * hr[c][1]:>{width[c] - 1}.3f}" for c, _ in cols)
                 + f" {p.min_gap_m * 1e6:>12.2f}"
-                + ("" if len(result.channels) == 2 else f"  film {p.min_gap_film}")
+                + ("" if paper else f"  film {p.min_gap_film}")
             )
         else:
             note = "film contact" if p.contact else f"no steady state ({p.method})"
