@@ -419,9 +419,12 @@ def montecarlo_figure(result, title: str, limit: float | None = None, ax: Any = 
             ("ratio", "cross-axis ratio |a_v|/|a_h| under e_h [1]"),
         )
         hist_metrics = ("v_peak_mps2", "v_peak_hz")
-    else:  # another machine: its first two sensors under its first drive, and that drive's ratio
+    else:  # another machine: its first sensor under its first drive, the largest other one, the ratio
         units = result.curve_units or {}
-        curves = [c for c in result.envelope if c != "ratio"][:2]
+        sensors = [c for c in result.envelope if c != "ratio"]
+        # a sensor zero by symmetry holds rounding noise: show the most strongly coupled one
+        others = sorted(sensors[1:], key=lambda c: -float(np.max(result.nominal_curves[c])))
+        curves = sensors[:1] + others[:1]
         curves += ["ratio"] if "ratio" in result.envelope else [c for c in result.envelope if c not in curves][:1]
         shown = tuple(
             (c, "worst cross-axis ratio [1]" if c == "ratio" else f"|{c}| [{units.get(c, '')}]".replace("^2", "²"))
