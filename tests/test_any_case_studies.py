@@ -289,19 +289,19 @@ def test_virtual_random_test_drives_each_input_of_three_axis(three):
 
 
 def _synthetic(c: case.Case, hidden: dict[str, float]) -> target.Target:
-    """The model's FRF of every coupled channel with a value hidden (noise-free; 1 % assumed)."""
+    """The model's FRF of every sensor under every input with a value hidden (noise-free; 1 % assumed)."""
     lin = model.linearize(model.assemble(c.with_values(hidden)))
     omega = frequency.grid(c)
     h = frequency.frf(lin, omega)
-    zero = frequency.structural_zeros(lin, h)
-    chans = [(o, i) for i in lin.inputs for o in lin.sensors if not zero[lin.output(o), lin.input(i)]]
+    chans = [(o, i) for i in lin.inputs for o in lin.sensors]
     resp = np.stack([h[:, lin.output(o), lin.input(i)] for o, i in chans], axis=1)
     return target.target_from_response(omega, chans, resp, f"synthetic {hidden}", noise=0.01)
 
 
 def test_diagnosis_of_three_axis_recovers_a_hidden_table_mass(three):
     t = _synthetic(three, {"table.mass": 90.0})
-    assert len(t.channels) == 7  # the couplings of the 8 mm force lines; the rest are zero by symmetry
+    # the couplings of the 8 mm force lines; the other 8 channels are zero by symmetry (rounding noise)
+    assert len(t.channels) == 7 and len(t.left_out) == 8 and "a_y_center/e_x" in t.left_out
     r = diagnose.diagnose(three, t, ["table.mass", "x_armature.mass", "z_armature.mount_damping", "table.izz"])
     assert r.named == ["table.mass"]
     assert r.steps[0].parameters["table.mass"] == pytest.approx(90.0, rel=MASS_REL_TOL)

@@ -140,6 +140,7 @@ def summary(result: Diagnosis, updated_path: str | None = None) -> dict:
         "chi2_per_point": result.chi2_per_point,
         "candidates": list(result.candidate_ids),
         "left_out": [{"id": e, "reason": why} for e, why in result.left_out.items()],
+        "channels_left_out": list(t.left_out),
         "candidate_fits": result.fits,
         "model_evaluations": result.nfev,
         "seconds": result.seconds,

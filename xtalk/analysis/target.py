@@ -100,6 +100,10 @@ class Target:
         How the noise was obtained (given, coherence, estimated, assumed).
     noise_assumed : bool
         True when the noise is an assumption, not a property of the data (peak tables).
+    left_out : tuple of str
+        Measured channels left out as zero by symmetry: at most
+        :data:`xtalk.analysis.frequency.ZERO_CHANNEL_REL` of the same output's and the same input's
+        largest response, rounding noise that carries no information (``output/input``).
     """
 
     kind: str
@@ -115,6 +119,7 @@ class Target:
     noise: float
     noise_source: str = "estimated from the data"
     noise_assumed: bool = False
+    left_out: tuple[str, ...] = ()
 
     def masked(self, keep: np.ndarray) -> Target:
         """The same target with the points where ``keep`` is False left out (weight 0).
@@ -188,6 +193,7 @@ def target_from_frf(
         noise=noise,
         where=where,
         averages_given=averages is not None,
+        units=getattr(meas, "units", None),
     )
 
 
@@ -203,6 +209,7 @@ def target_from_response(
     noise: float | None = None,
     where: str | None = None,
     averages_given: bool | None = None,
+    units: Sequence[str] | None = None,
 ) -> Target:
     """An FRF on any channels of any case as a diagnosis target (the arrays of a measurement).
 
@@ -229,6 +236,8 @@ def target_from_response(
     averages_given : bool, optional
         Whether ``averages`` was given by the user (``--averages``) rather than read from the
         file (default: when it is given).
+    units : sequence of str, optional
+        FRF unit of each channel; channels of one input are compared within a unit only.
 
     Returns
     -------
@@ -238,6 +247,14 @@ def target_from_response(
     where = where or str(source)
     averages_given = averages is not None if averages_given is None else averages_given
     h = np.asarray(response)
+    channels = [tuple(c) for c in channels]
+    keep = _coupled(channels, h, units)
+    if not keep.any():
+        raise InputError(f"{where}: every channel is zero to rounding; expected a measured response.")
+    left_out = tuple(f"{o}/{i}" for (o, i), k in zip(channels, keep, strict=True) if not k)
+    channels = [c for c, k in zip(channels, keep, strict=True) if k]
+    h = h[:, keep]
+    coherence = None if coherence is None else np.asarray(coherence)[:, keep]
     if np.any(np.abs(h) == 0):
         raise InputError(f"{where}: the FRF has exact zeros; expected non-zero responses on every channel.")
     if noise is not None and not (math.isfinite(noise) and noise > 0):
@@ -307,7 +324,21 @@ def target_from_response(
         float(sigma),
         label,
         False,
+        left_out,
     )
+
+
+def _coupled(channels: Sequence[tuple[str, str]], h: np.ndarray, units: Sequence[str] | None) -> np.ndarray:
+    """Which measured channels carry a response (not zero by symmetry, as ``frequency.structural_zeros``)."""
+    from .frequency import ZERO_CHANNEL_REL
+
+    mag = np.abs(h).max(axis=0) if h.size else np.zeros(len(channels))
+    unit = list(units) if units is not None else [""] * len(channels)
+    keep = np.ones(len(channels), dtype=bool)
+    for j, (o, i) in enumerate(channels):
+        same = [k for k, (oo, ii) in enumerate(channels) if oo == o or (ii == i and unit[k] == unit[j])]
+        keep[j] = mag[j] > ZERO_CHANNEL_REL * mag[same].max()
+    return keep
 
 
 def target_from_peaks(rows: Sequence[Any], source: str) -> Target:

@@ -478,6 +478,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             lines.append(f"         {key} = {v:.4g} {diagnose.unit_of(key)} (final joint fit; {at:.4g} at this step)")
     for a in result.ambiguous:
         lines.append(f"ambiguous: {a['note']}")
+    if target.left_out:
+        lines.append(f"left out: channel(s) {', '.join(target.left_out)}, zero by symmetry (rounding noise only)")
     for eid, why in result.left_out.items():
         lines.append(f"left out: effect {eid}, which this machine cannot take ({why})")
     lines += ["", f"verdict: {result.verdict}. {result.verdict_text}"]
