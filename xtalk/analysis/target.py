@@ -49,6 +49,7 @@ __all__ = [
     "refuse_frf_options",
     "target_from_frf",
     "target_from_peaks",
+    "target_from_response",
 ]
 
 
@@ -99,6 +100,10 @@ class Target:
         How the noise was obtained (given, coherence, estimated, assumed).
     noise_assumed : bool
         True when the noise is an assumption, not a property of the data (peak tables).
+    left_out : tuple of str
+        Measured channels left out as zero by symmetry: at most
+        :data:`xtalk.analysis.frequency.ZERO_CHANNEL_REL` of the same output's and the same input's
+        largest response, rounding noise that carries no information (``output/input``).
     """
 
     kind: str
@@ -114,6 +119,7 @@ class Target:
     noise: float
     noise_source: str = "estimated from the data"
     noise_assumed: bool = False
+    left_out: tuple[str, ...] = ()
 
     def masked(self, keep: np.ndarray) -> Target:
         """The same target with the points where ``keep`` is False left out (weight 0).
@@ -176,25 +182,96 @@ def target_from_frf(
     where : str, optional
         What to name in error messages (default: the measurement's source).
     """
-    where = where or str(meas.source)
-    h = np.asarray(meas.response)
+    return target_from_response(
+        meas.omega,
+        meas.channels,
+        meas.response,
+        str(meas.source),
+        has_phase=bool(meas.has_phase),
+        coherence=meas.coherence,
+        averages=averages if averages is not None else getattr(meas, "averages", None),
+        noise=noise,
+        where=where,
+        averages_given=averages is not None,
+        units=getattr(meas, "units", None),
+    )
+
+
+def target_from_response(
+    omega: np.ndarray,
+    channels: Sequence[tuple[str, str]],
+    response: np.ndarray,
+    source: str,
+    *,
+    has_phase: bool = True,
+    coherence: np.ndarray | None = None,
+    averages: int | None = None,
+    noise: float | None = None,
+    where: str | None = None,
+    averages_given: bool | None = None,
+    units: Sequence[str] | None = None,
+) -> Target:
+    """An FRF on any channels of any case as a diagnosis target (the arrays of a measurement).
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        Frequencies, positive and increasing [rad/s].
+    channels : sequence of (str, str)
+        (output, input) of each column, named after the case's signals.
+    response : numpy.ndarray
+        Complex FRF, shape (n_omega, n_channels) [output unit / V].
+    source : str
+        Where the data came from (the target's ``source``).
+    has_phase : bool
+        Whether the phase is measured.
+    coherence : numpy.ndarray, optional
+        Coherence per point, shape like ``response`` [1].
+    averages : int, optional
+        Number of averages of the H1 estimate [1].
+    noise : float, optional
+        Relative RMS error of the complex FRF (``--noise``) [1].
+    where : str, optional
+        What to name in error messages (default ``source``).
+    averages_given : bool, optional
+        Whether ``averages`` was given by the user (``--averages``) rather than read from the
+        file (default: when it is given).
+    units : sequence of str, optional
+        FRF unit of each channel; channels of one input are compared within a unit only.
+
+    Returns
+    -------
+    Target
+        An ``frf`` target with the noise of every point (module docstring for the order of its sources).
+    """
+    where = where or str(source)
+    averages_given = averages is not None if averages_given is None else averages_given
+    h = np.asarray(response)
+    channels = [tuple(c) for c in channels]
+    keep = _coupled(channels, h, units)
+    if not keep.any():
+        raise InputError(f"{where}: every channel is zero to rounding; expected a measured response.")
+    left_out = tuple(f"{o}/{i}" for (o, i), k in zip(channels, keep, strict=True) if not k)
+    channels = [c for c, k in zip(channels, keep, strict=True) if k]
+    h = h[:, keep]
+    coherence = None if coherence is None else np.asarray(coherence)[:, keep]
     if np.any(np.abs(h) == 0):
         raise InputError(f"{where}: the FRF has exact zeros; expected non-zero responses on every channel.")
     if noise is not None and not (math.isfinite(noise) and noise > 0):
         raise InputError(f"--noise {noise!r}: expected a positive relative noise level, e.g. 0.01 for 1 %.")
-    if noise is not None and averages is not None:
+    if noise is not None and averages_given:
         raise InputError(
             f"{where}: --noise {noise!r} and --averages {averages!r} both set the noise; expected one of them."
         )
-    if averages is not None and meas.coherence is None:
+    if averages_given and coherence is None:
         raise InputError(
             f"{where}: --averages {averages!r} needs the coherence of each point, which this file does not carry; "
             "expected a file with coherence (a :coh column or UFF function type 6), or --noise instead."
         )
-    n_avg = averages if averages is not None else getattr(meas, "averages", None)
+    n_avg = averages
     if n_avg is not None and (isinstance(n_avg, bool) or int(n_avg) != n_avg or n_avg < 1):
         raise InputError(f"--averages {n_avg!r}: expected a whole number of averages >= 1.")
-    coh = None if meas.coherence is None else np.asarray(meas.coherence)
+    coh = None if coherence is None else np.asarray(coherence)
     if noise is not None:
         sigma = max(noise / math.sqrt(2.0), NOISE_FLOOR)
         weight = np.full(h.shape, 1.0 / sigma)
@@ -226,7 +303,7 @@ def target_from_frf(
             label += ", weighted by sqrt(coherence)"
     if not np.any(weight > 0):
         raise InputError(f"{where}: no point has non-zero coherence; expected a usable measurement.")
-    lost = [f"{o}/{i}" for j, (o, i) in enumerate(meas.channels) if not np.any(weight[:, j] > 0)]
+    lost = [f"{o}/{i}" for j, (o, i) in enumerate(channels) if not np.any(weight[:, j] > 0)]
     if lost:  # the fit would silently ignore these channels
         raise InputError(
             f"{where}: channel(s) {', '.join(lost)} have coherence too low at every frequency, so the diagnosis "
@@ -235,19 +312,33 @@ def target_from_frf(
     empty = np.zeros(0)
     return Target(
         "frf",
-        tuple(meas.channels),
-        np.asarray(meas.omega),
+        tuple(tuple(c) for c in channels),
+        np.asarray(omega, dtype=float),
         h,
-        bool(meas.has_phase),
+        bool(has_phase),
         weight,
         empty,
         empty,
         0.0,
-        str(meas.source),
+        str(source),
         float(sigma),
         label,
         False,
+        left_out,
     )
+
+
+def _coupled(channels: Sequence[tuple[str, str]], h: np.ndarray, units: Sequence[str] | None) -> np.ndarray:
+    """Which measured channels carry a response (not zero by symmetry, as ``frequency.structural_zeros``)."""
+    from .frequency import ZERO_CHANNEL_REL
+
+    mag = np.abs(h).max(axis=0) if h.size else np.zeros(len(channels))
+    unit = list(units) if units is not None else [""] * len(channels)
+    keep = np.ones(len(channels), dtype=bool)
+    for j, (o, i) in enumerate(channels):
+        same = [k for k, (oo, ii) in enumerate(channels) if oo == o or (ii == i and unit[k] == unit[j])]
+        keep[j] = mag[j] > ZERO_CHANNEL_REL * mag[same].max()
+    return keep
 
 
 def target_from_peaks(rows: Sequence[Any], source: str) -> Target:
@@ -377,10 +468,12 @@ def pick_rows(rows: Sequence[Any], row: str | None, where: str) -> list[Any]:
 
 
 def check_band(case: Case, target: Target) -> None:
-    """Refuse measured peaks the model cannot be compared with.
+    """Refuse a measurement the model cannot be compared with.
 
-    Peaks outside the analysis band, or of a channel that is zero by symmetry
-    (:func:`xtalk.analysis.frequency.structural_zeros`), have no model peak to pair with.
+    A channel the model does not have (another machine's signal names: the paper's peak rows
+    against another case); measured peaks outside the analysis band, or of a channel that is
+    zero by symmetry (:func:`xtalk.analysis.frequency.structural_zeros`), have no model peak to
+    pair with.
 
     Parameters
     ----------
@@ -390,11 +483,18 @@ def check_band(case: Case, target: Target) -> None:
         The measurement; only a peak table is checked.
 
     """
+    lin = linearize(assemble(case))
+    foreign = [f"{o}/{i}" for o, i in target.channels if o not in lin.outputs or i not in lin.inputs]
+    if foreign:
+        raise InputError(
+            f"{target.source}: channel(s) {', '.join(foreign)} are not signals of case {case.name} (its inputs: "
+            f"{', '.join(lin.inputs)}; its sensors: {', '.join(lin.sensors or lin.outputs)}); expected a measurement "
+            "of this machine, its channels named <sensor>/<input>."
+        )
     if target.kind != "peaks":
         return
     from .frequency import grid, structural_zeros
 
-    lin = linearize(assemble(case))
     zero = structural_zeros(lin, frf(lin, grid(case)))
     for o, i in target.channels:
         if o in lin.outputs and i in lin.inputs and zero[lin.output(o), lin.input(i)]:

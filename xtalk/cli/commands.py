@@ -305,7 +305,6 @@ def _write_measurement(args: argparse.Namespace, m, signals=None) -> tuple[Path,
 def _frf_h1(args: argparse.Namespace) -> int:
     """``xtalk frf --estimate h1``: H1 and coherence of a virtual random test on the nonlinear model."""
     from ..analysis import virtualtest
-    from ..io import measurement
 
     for opt, why in (
         ("noise", "use --sensor-noise for the virtual test's sensor noise"),
@@ -321,10 +320,9 @@ def _frf_h1(args: argparse.Namespace) -> int:
     if args.binary and args.uff is None:
         raise InputError("--binary applies to --uff only (binary UFF 58b).")
     c = _load(args)
-    channels = measurement.parse_channels(args.channels or measurement.DEFAULT_CHANNELS, where="--channels")
     r = virtualtest.random_test(
         c,
-        channels,
+        args.channels,  # named after the case's own signals (default: the model's sensors under its inputs)
         level=1.0 if args.level is None else args.level,
         averages=virtualtest.AVERAGES if args.averages is None else args.averages,
         resolution=args.resolution,
@@ -461,10 +459,19 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     """Compare with a measurement, name and validate what explains it, write the updated case."""
     from ..analysis import budget, diagnose
     from ..io.paper import measured_path
+    from ..machine import model
     from ..output import plots
+    from ..output.summary import is_paper_layout
 
     c = _load(args)
+    shipped = str(args.measured).startswith("paper:")
     args.measured = measured_path(args.measured)
+    if shipped and not is_paper_layout(model.linearize(model.assemble(c))):
+        raise InputError(
+            f"--measured paper:...: the paper's measured rows are of its two-axis table (inputs e_h, e_v; sensors "
+            f"a_h_center, a_v_edge: cases basic, afl, oft), not of case {c.name}; expected a measured FRF of this "
+            f"machine, e.g. --measured m.csv written by `xtalk frf --case {c.name} --csv m.csv`."
+        )
     target = diagnose.load_target(args.measured, args.row, args.noise, args.averages)
     if target.kind == "peaks":  # every model evaluation searches the peaks on the case's grid
         budget.check_grid(c, args.force_large, evaluations=budget.DIAGNOSIS_EVALUATIONS)
@@ -521,6 +528,10 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             lines.append(f"         {key} = {v:.4g} {diagnose.unit_of(key)} (final joint fit; {at:.4g} at this step)")
     for a in result.ambiguous:
         lines.append(f"ambiguous: {a['note']}")
+    if target.left_out:
+        lines.append(f"left out: channel(s) {', '.join(target.left_out)}, zero by symmetry (rounding noise only)")
+    for eid, why in result.left_out.items():
+        lines.append(f"left out: effect {eid}, which this machine cannot take ({why})")
     lines += ["", f"verdict: {result.verdict}. {result.verdict_text}"]
     lines += [f"  remains: {r}" for r in result.remaining]
     lines += [f"wrote {f}" for f in data["files"]]
