@@ -382,7 +382,13 @@ def target_from_peaks(rows: Sequence[Any], source: str) -> Target:
     )
 
 
-def load_target(path: Path, row: str | None = None, noise: float | None = None, averages: int | None = None) -> Target:
+def load_target(
+    path: Path,
+    row: str | None = None,
+    noise: float | None = None,
+    averages: int | None = None,
+    case: Case | None = None,
+) -> Target:
     """Read a measured file as a diagnosis target.
 
     A peak table (``row`` picks its measurement row) or an FRF (CSV / UFF 58, through
@@ -398,6 +404,9 @@ def load_target(path: Path, row: str | None = None, noise: float | None = None, 
         Relative RMS error of the complex FRF (``--noise``) [1].
     averages : int, optional
         Number of averages of the H1 estimate (``--averages``) [1].
+    case : Case, optional
+        The case diagnosed: an FRF's channels are named after its signals (default: the paper
+        table's names).
 
     Returns
     -------
@@ -416,7 +425,11 @@ def load_target(path: Path, row: str | None = None, noise: float | None = None, 
         return target_from_peaks(pick_rows(paper.peak_table(path), row, str(path)), str(path))
     if row is not None:
         raise InputError(f"--row {row!r}: {path} is a measured FRF, not a peak table; expected no --row.")
-    return target_from_frf(measurement.load(path), noise, averages, f"--measured {path}")
+    signals = measurement.PAPER
+    if case is not None:  # channels named after the case's own signals
+        plant = assemble(case)
+        signals = measurement.Signals.of(linearize(plant), f"case {case.name}", plant.machine)
+    return target_from_frf(measurement.load(path, signals), noise, averages, f"--measured {path}")
 
 
 def refuse_frf_options(where: str, noise: float | None, averages: int | None) -> None:

@@ -472,7 +472,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             f"a_h_center, a_v_edge: cases basic, afl, oft), not of case {c.name}; expected a measured FRF of this "
             f"machine, e.g. --measured m.csv written by `xtalk frf --case {c.name} --csv m.csv`."
         )
-    target = diagnose.load_target(args.measured, args.row, args.noise, args.averages)
+    target = diagnose.load_target(args.measured, args.row, args.noise, args.averages, c)
     if target.kind == "peaks":  # every model evaluation searches the peaks on the case's grid
         budget.check_grid(c, args.force_large, evaluations=budget.DIAGNOSIS_EVALUATIONS)
     else:  # every model evaluation is an FRF on the measured frequencies
