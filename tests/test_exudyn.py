@@ -33,7 +33,8 @@ three-axis example (spatial, ``cases/three_axis.toml``):
     ``model.matrices``, entry by entry;
 (b) the steady-state sensor accelerations and film closings at a high drive level (films swinging
     by tens of per cent of h0), Exudyn's explicit RK4 against xtalk's nonlinear steady state:
-    ``timedomain.check`` for basic, xtalk's periodic solution of ``model.rhs`` for three_axis.
+    ``timedomain.check`` (basic on e_h, three_axis on e_x) and, for three_axis, also the
+    collocation of ``model.rhs`` itself (``analysis.periodic.periodic``).
     Both use the case with a current-mode amplifier, whose coil current does not depend on the
     mechanics (``Electrical.V == 0``) and is a first-order lag of the drive; its steady-state
     phasor is written down from the case values and applied in Exudyn as the prescribed force;
@@ -714,7 +715,7 @@ class SteadyRun:
     exudyn_earlier: Fundamentals  # SETTLE_BACK periods earlier
     xtalk: Fundamentals
     linear: dict[str, complex]  # xtalk's linear model at the same drive [m/s^2]
-    point: checkresult.Point | None  # timedomain.check's point, where it was used
+    point: checkresult.Point  # timedomain.check's point at the same drive
     h0: float  # [m]
 
 
@@ -735,22 +736,26 @@ def basic_high_drive(paper_cases) -> SteadyRun:
     return SteadyRun(*exudyn_steady(c, drive), ours, point.linear, point, model.assemble(c).h0)
 
 
+def _three_axis_run(c: case.Case) -> SteadyRun:
+    """xtalk's collocation of ``model.rhs``, ``timedomain.check`` and Exudyn at THREE_AXIS_DRIVE."""
+    c = _current_mode(c)
+    plant = model.assemble(c)
+    drive = THREE_AXIS_DRIVE
+    sol, linear = xtalk_periodic(plant, drive)
+    point = timedomain.check(c, [drive.freq_hz], levels=[drive.level], spot=False, drive_input=drive.input).points[0]
+    return SteadyRun(*exudyn_steady(c, drive), xtalk_fundamentals(plant, sol), linear, point, plant.h0)
+
+
 @pytest.fixture(scope="module")
 def three_axis_high_drive(three_axis) -> SteadyRun:
-    c = _current_mode(three_axis)
-    plant = model.assemble(c)
-    sol, linear = xtalk_periodic(plant, THREE_AXIS_DRIVE)
-    return SteadyRun(*exudyn_steady(c, THREE_AXIS_DRIVE), xtalk_fundamentals(plant, sol), linear, None, plant.h0)
+    return _three_axis_run(three_axis)
 
 
 @pytest.fixture(scope="module")
 def three_axis_skewed_high_drive(three_axis) -> SteadyRun:
     # every channel alive: the off-centre mass centre, products of inertia and unequal force heights
     # couple the X drive into every sensor and film; the cross-talk channels are 4-8 % off their linear values
-    c = _current_mode(_skewed(three_axis))
-    plant = model.assemble(c)
-    sol, linear = xtalk_periodic(plant, THREE_AXIS_DRIVE)
-    return SteadyRun(*exudyn_steady(c, THREE_AXIS_DRIVE), xtalk_fundamentals(plant, sol), linear, None, plant.h0)
+    return _three_axis_run(_skewed(three_axis))
 
 
 @pytest.fixture(params=["basic", "three_axis", "three_axis_skewed"])
@@ -762,9 +767,9 @@ def test_high_drive_point_is_nonlinear_and_settled(high_drive):
     run = high_drive
     assert 0.2 <= run.exudyn.excursion <= 0.4
     assert run.exudyn.excursion == pytest.approx(run.xtalk.excursion, rel=1e-2)  # same swing in both
-    if run.point is not None:
-        assert run.point.converged and not run.point.contact
-        assert 1 - run.point.min_gap_m / run.h0 == pytest.approx(run.xtalk.excursion, rel=1e-9)
+    assert run.point.converged and not run.point.contact
+    # largest closing over the sampled period (check's samples, 64 of the collocation, Exudyn's steps)
+    assert 1 - run.point.min_gap_m / run.h0 == pytest.approx(run.xtalk.excursion, rel=1e-2)
     for part in ("sensors", "films"):
         now, before = getattr(run.exudyn, part), getattr(run.exudyn_earlier, part)
         top = max(abs(y) for y in now.values())
@@ -792,3 +797,22 @@ def test_high_drive_steady_state_matches_exudyn(high_drive):
                 assert abs(y) < SYMMETRIC_ZERO * top, (part, name, y, ref)
             else:
                 assert abs(y - ref) / abs(ref) < STEADY_RTOL, (part, name, y, ref)
+
+
+#: ``timedomain.check`` against the collocation of ``model.rhs`` above: the same model and steady
+#: state, solved to timedomain.TOL = 1e-9 each (measured 2.8e-11 on three_axis) [1].
+SAME_MODEL_RTOL = 1e-7
+
+
+def test_high_drive_check_matches_exudyn(high_drive):
+    # timedomain.check's own steady state (for basic it is the reference above; for three_axis the
+    # generalised check on e_x) against Exudyn, and against the collocation of model.rhs
+    run = high_drive
+    top = max(abs(v) for v in run.point.nonlinear.values())
+    for name, ref in run.point.nonlinear.items():
+        y, same = run.exudyn.sensors[name], run.xtalk.sensors[name]
+        if abs(ref) < SYMMETRIC_ZERO * top:
+            assert abs(y) < SYMMETRIC_ZERO * top and abs(same) < SYMMETRIC_ZERO * top, name
+        else:
+            assert abs(y - ref) / abs(ref) < STEADY_RTOL, (name, y, ref)
+            assert abs(same - ref) / abs(ref) < SAME_MODEL_RTOL, (name, same, ref)
