@@ -23,7 +23,9 @@ from xtalk's assembled rows or matrices, by one builder for planar and spatial m
   implementation of Eq. (2)-(3) below, :func:`eq2_load`, not :mod:`xtalk.machine.bearing`), plus the
   viscous damping of its two films;
 - a translational spring-damper is a user-function connector along its direction;
-- a driver is a prescribed force along its line of action at its point.
+- a driver is a prescribed force along its line of action at its point;
+- the ``mount_pitch_compliance`` housing (the one effect rebuilt) is a rigid body pitching about y
+  on a rotational spring-damper, its other coordinates held (:class:`Rocking`; (a) only).
 
 Exudyn has no coil circuit. What is compared, for the paper's basic case (planar) and the
 three-axis example (spatial, ``cases/three_axis.toml``):
