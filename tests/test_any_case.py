@@ -300,7 +300,10 @@ def test_crosstalk_every_drive_at_every_other_sensor(capsys, three_lin):
     data = run_json(capsys, "crosstalk", "--case", THREE, "--no-plots")
     assert "vertical_drive" not in data and "peak_ratio" not in data
     pairs = [(r["input"], r["cross_output"]) for r in data["ratios"]]
-    assert len(pairs) == 3 * 4 and len(set(pairs)) == 12
+    # every drive against the sensors along other directions: e_x and e_y against the four others,
+    # e_z against the two horizontal ones (the edge sensors are vertical too: the same axis)
+    assert len(pairs) == 4 + 4 + 2 and len(set(pairs)) == 10
+    assert ("e_z", "a_z_edge") not in pairs and ("e_z", "a_z_side") not in pairs
     c = case.load(THREE)
     omega = frequency.grid(c)
     api = {(ct.input, ct.cross_output): ct for ct in frequency.crosstalk_all(three_lin, omega, data["limit"])}
@@ -310,8 +313,6 @@ def test_crosstalk_every_drive_at_every_other_sensor(capsys, three_lin):
         if not ct.zero_by_symmetry:
             assert r["peak_ratio"] == pytest.approx(float(ct.ratio.max()), rel=SAME_REL)
             assert r["exceeds_limit_hz"] == [list(b) for b in ct.exceeded_hz]
-    parallel = {(r["input"], r["cross_output"]) for r in data["ratios"] if r["parallel"]}
-    assert parallel == {("e_z", "a_z_edge"), ("e_z", "a_z_side")}  # vertical sensors of a vertical drive
     code, out, _ = run(capsys, "crosstalk", "--case", THREE, "--no-plots")
     assert code == 0 and "worst: |a_z_edge|/|a_x_center| under e_x" in out
 

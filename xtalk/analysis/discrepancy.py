@@ -63,6 +63,7 @@ def _channel_model(lin: Linear, channels: Sequence[tuple[str, str]], all_inputs:
         lin.state_units,
         tuple(o for o in outs if o in lin.sensors),
         tuple(a for a in lin.axes if a[0] in ins),
+        tuple(d for o, d in zip(lin.sensors, lin.directions, strict=True) if o in outs) if lin.directions else (),
     )
 
 

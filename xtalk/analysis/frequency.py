@@ -499,7 +499,12 @@ def crosstalk_all(
     response: np.ndarray | None = None,
     inputs: tuple[str, ...] | None = None,
 ) -> list[CrossTalk]:
-    """Cross-talk of every drive to every other sensor of its test axis' unit.
+    """Cross-talk of every drive to every sensor of its test axis' unit along another direction.
+
+    A sensor along the test sensor's own direction at another point (a second vertical
+    accelerometer under the vertical drive) sees the same axis, so its ratio is that axis'
+    non-uniformity, not cross-talk: it is left out when the model knows its sensors' directions
+    (:attr:`xtalk.machine.model.Linear.directions`).
 
     Parameters
     ----------
@@ -523,6 +528,11 @@ def crosstalk_all(
     lin = as_linear(model, "crosstalk_all")
     h = frf(lin, omega) if response is None else response
     zero = structural_zeros(lin, h)
+    along = dict(zip(lin.sensors, lin.directions, strict=True)) if lin.directions else {}
+
+    def same_axis(a: str, b: str) -> bool:
+        return a in along and b in along and abs(abs(float(np.dot(along[a], along[b]))) - 1.0) <= 1e-12
+
     out = []
     for input_name in lin.inputs if inputs is None else inputs:
         test = axis_sensor(lin, input_name)
@@ -530,7 +540,7 @@ def crosstalk_all(
             continue
         unit = lin.output_units[lin.output(test)]
         for cross in sensors(lin):
-            if cross != test and lin.output_units[lin.output(cross)] == unit:
+            if cross != test and lin.output_units[lin.output(cross)] == unit and not same_axis(test, cross):
                 out.append(_crosstalk(lin, h, omega, limit, input_name, test, cross, zero))
     return out
 

@@ -164,7 +164,7 @@ def cmd_crosstalk(args: argparse.Namespace) -> int:
     if not args.no_plots:
         from ..output import plots
 
-        fig = plots.crosstalk_figure(arrays["results"], c.heading, parallel=arrays["parallel"])
+        fig = plots.crosstalk_figure(arrays["results"], c.heading)
         files.append(plots.save(fig, out / "crosstalk.png"))
     data["files"] = [str(f) for f in files]
     text = [

@@ -102,16 +102,14 @@ def ratio_lines(ratios: list[dict], limit: float) -> list[str]:
             lines.append(f"{head} {'—':>11} {'—':>8}  {r['reason']}")
             continue
         over = "EXCEEDS: " + bands(r["exceeds_limit_hz"]) if r["exceeds_limit_hz"] else "within"
-        if r.get("parallel"):
-            over += f" (parallel to {r['test_output']}: the same axis at another point)"
         lines.append(f"{head} {r['peak_ratio']:>11.4g} {r['peak_ratio_freq_hz']:>8.2f}  {over}")
-    worst = [r for r in ratios if not r["zero_by_symmetry"] and not r.get("parallel")]
+    worst = [r for r in ratios if not r["zero_by_symmetry"]]
     if worst:
         w = max(worst, key=lambda r: r["peak_ratio"])
         verdict = "above" if w["peak_ratio"] > limit else "within"
         lines.append(
             f"worst: |{w['cross_output']}|/|{w['test_output']}| under {w['input']} = {w['peak_ratio']:.4g} at "
-            f"{w['peak_ratio_freq_hz']:.2f} Hz, {verdict} the limit {limit:g} (cross axes only)"
+            f"{w['peak_ratio_freq_hz']:.2f} Hz, {verdict} the limit {limit:g}"
         )
     return lines
 

@@ -52,7 +52,7 @@ class LinearBatch:
         Signal names, shared by every point.
     output_units : tuple of str
         Unit of each output.
-    state_units, sensors, axes : tuple
+    state_units, sensors, axes, directions : tuple
         As in :class:`xtalk.machine.model.Linear`.
     fallback : str
         Empty when the batch was assembled with array operations; otherwise why it was built
@@ -71,6 +71,7 @@ class LinearBatch:
     state_units: tuple[str, ...] = ()
     sensors: tuple[str, ...] = ()
     axes: tuple[tuple[str, str], ...] = ()
+    directions: tuple[tuple[float, float, float], ...] = ()
     fallback: str = ""
 
     def __len__(self) -> int:
@@ -111,7 +112,10 @@ class LinearBatch:
 
     @property
     def _signals(self) -> tuple:
-        return (self.states, self.inputs, self.outputs, self.output_units, self.state_units, self.sensors, self.axes)
+        return (
+            self.states, self.inputs, self.outputs, self.output_units, self.state_units, self.sensors, self.axes,
+            self.directions,
+        )  # fmt: skip
 
     def take(self, index: slice | np.ndarray) -> LinearBatch:
         """The models of some points (a slice or an index array).
@@ -158,6 +162,7 @@ def stack(lins: Sequence[model.Linear], drive: np.ndarray | None = None, fallbac
         l0.state_units,
         l0.sensors,
         l0.axes,
+        l0.directions,
         fallback,
     )
 

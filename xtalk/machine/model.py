@@ -795,6 +795,9 @@ class Linear:
         The outputs that are sensors on the machine (the rest are currents, forces, film closings).
     axes : tuple of (str, str)
         Each input with the sensor on its own axis (the test axis of its cross-talk ratio).
+    directions : tuple of (float, float, float)
+        Unit sensing direction of each sensor, in the order of :attr:`sensors` (empty when not
+        known); sensors along one direction are one axis, not each other's cross axis [1].
     """
 
     A: np.ndarray
@@ -808,6 +811,7 @@ class Linear:
     state_units: tuple[str, ...] = ()
     sensors: tuple[str, ...] = ()
     axes: tuple[tuple[str, str], ...] = ()
+    directions: tuple[tuple[float, float, float], ...] = ()
 
     def output(self, name: str) -> int:
         """Index of a named output.
@@ -946,8 +950,8 @@ def linearize(plant: Plant) -> Linear:
     return Linear(a, b, cm, d, plant.states, plant.inputs, names, units, *signals(plant))
 
 
-def signals(plant: Plant) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str], ...]]:
-    """State units, sensor outputs and (drive, own-axis sensor) pairs of a plant's linear model.
+def signals(plant: Plant) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str], ...], tuple]:
+    """State units, sensor outputs, (drive, own-axis sensor) pairs and sensor directions of a plant's linear model.
 
     Parameters
     ----------
@@ -958,7 +962,9 @@ def signals(plant: Plant) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple
     electrical = tuple("V" if e.startswith("u_") else "A" for e in plant.electrical.states)
     state_units = (*plant.dof_units, *(f"{u}/s" for u in plant.dof_units), *electrical)
     axes = tuple((d.input, d.sensor) for d in plant.machine.drivers if d.sensor) if plant.machine else ()
-    return state_units, tuple(plant.sensors), axes
+    known = {s.output: tuple(float(x) for x in s.direction) for s in plant.machine.sensors} if plant.machine else {}
+    directions = tuple(known[s] for s in plant.sensors) if all(s in known for s in plant.sensors) else ()
+    return state_units, tuple(plant.sensors), axes, directions
 
 
 def jacobian_fd(plant: Plant, step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:

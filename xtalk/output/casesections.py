@@ -56,8 +56,8 @@ def _peak(row: Mapping) -> str:
 
 
 def _worst(ratios: list[dict]) -> dict | None:
-    """The largest cross-axis ratio (sensors along the test axis excluded), None if every one is zero."""
-    cross = [r for r in ratios if not r["zero_by_symmetry"] and not r["parallel"]]
+    """The largest cross-axis ratio, None if every one is zero."""
+    cross = [r for r in ratios if not r["zero_by_symmetry"]]
     return max(cross, key=lambda r: r["peak_ratio"]) if cross else None
 
 
@@ -198,14 +198,14 @@ def crosstalk_section(inp: Inputs) -> Section:
     data, arrays = _crosstalk(inp)
     rows = []
     for r in data["ratios"]:
-        what = f"|{r['cross_output']}|/|{r['test_output']}|" + (" (same axis, another point)" if r["parallel"] else "")
+        what = f"|{r['cross_output']}|/|{r['test_output']}|"
         if r["zero_by_symmetry"]:
             rows.append((r["input"], what, r["reason"], "—", "none"))
         else:
             rows.append(
                 (r["input"], what, _g(r["peak_ratio"]), f"{r['peak_ratio_freq_hz']:.2f}", _bands(r["exceeds_limit_hz"]))
             )
-    fig = plots.crosstalk_figure(arrays["results"], c.heading, parallel=arrays["parallel"])
+    fig = plots.crosstalk_figure(arrays["results"], c.heading)
     return Section(
         "Cross-talk",
         (

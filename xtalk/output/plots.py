@@ -229,9 +229,7 @@ def paper_figure(
     return _finish(fig, new)
 
 
-def crosstalk_figure(
-    results: list[CrossTalk], title: str, ax: Any = None, parallel: frozenset | set = frozenset()
-) -> Figure:
+def crosstalk_figure(results: list[CrossTalk], title: str, ax: Any = None) -> Figure:
     """Cross-talk transfer function magnitude and cross-axis ratio vs frequency, with the limit.
 
     One column per drive; every cross sensor of that drive is a curve in its column (the paper's
@@ -245,9 +243,6 @@ def crosstalk_figure(
         Figure title.
     ax : array of matplotlib Axes, optional
         2 x (number of drives) axes; default a new figure.
-    parallel : set of (str, str), optional
-        (test sensor, cross sensor) pairs along the same direction (the same axis at another point,
-        :func:`xtalk.output.summary.crosstalk_summary`): drawn dashed and labelled so.
 
     Returns
     -------
@@ -274,14 +269,10 @@ def crosstalk_figure(
                 a.set_xlim(f[0], f[-1])
             continue
         for ct in shown:
-            same = (ct.test_output, ct.cross_output) in parallel
-            label = f"|{ct.cross_output}| / |{ct.test_output}|" + (" (same axis)" if same else "")
-            style = ":" if same else "-"
-            axes[0, j].semilogy(f, np.abs(ct.transfer), style, label=ct.cross_output)
-            axes[1, j].semilogy(f, ct.ratio, style, label=label)
+            axes[0, j].semilogy(f, np.abs(ct.transfer), label=ct.cross_output)
+            axes[1, j].semilogy(f, ct.ratio, label=f"|{ct.cross_output}| / |{ct.test_output}|")
         axes[1, j].axhline(group[0].limit, color="r", ls="--", label=f"limit {group[0].limit:g}")
-        cross = [ct for ct in shown if (ct.test_output, ct.cross_output) not in parallel]
-        worst = max(cross or shown, key=lambda ct: float(ct.ratio[ct.peak_index]))
+        worst = max(shown, key=lambda ct: float(ct.ratio[ct.peak_index]))
         k = worst.peak_index
         axes[1, j].plot(f[k], worst.ratio[k], "ko")
         axes[1, j].annotate(

@@ -280,23 +280,6 @@ def _ratio_entry(ct: CrossTalk, f: np.ndarray) -> dict:
     }
 
 
-def _parallel_sensors(plant: Plant) -> set[tuple[str, str]]:
-    """Pairs of sensors that measure along the same line direction (e.g. two vertical sensors).
-
-    The ratio of such a pair is the non-uniformity of one axis over the table (rocking), not a
-    cross-axis ratio; the cross-talk table marks it.
-    """
-    sensors = plant.machine.sensors if plant.machine is not None else ()
-    out = set()
-    for a in sensors:
-        for b in sensors:
-            if a.output != b.output and a.quantity == b.quantity:
-                u, v = np.asarray(a.direction, dtype=float), np.asarray(b.direction, dtype=float)
-                if abs(abs(float(u @ v)) - float(np.linalg.norm(u) * np.linalg.norm(v))) <= 1e-12:
-                    out.add((a.output, b.output))
-    return out
-
-
 def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
     """Worst cross-axis ratio of every drive at every other sensor, and the bands above the limit.
 
@@ -309,17 +292,15 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
     -------
     (dict, dict)
         The ``xtalk crosstalk --json`` contract (``ratios``: one entry per drive and cross
-        sensor, ``parallel`` true where the cross sensor measures along the test axis' direction
-        at another point, so its ratio is that axis' non-uniformity rather than a cross-axis
-        ratio; the paper's cases also keep e_h's entry at the top level and e_v's under
-        ``vertical_drive``), and the results the figures need.
+        sensor, a sensor along another direction than the drive's own-axis sensor; the paper's
+        cases also keep e_h's entry at the top level and e_v's under ``vertical_drive``), and the
+        results the figures need.
 
     """
     plant = as_plant(model, "crosstalk_summary")
     case, lin, omega, h = _on_grid(plant, "crosstalk_summary")
     limit = case["analysis.crosstalk_limit"]
     results = crosstalk_all(lin, omega, limit, response=h)
-    parallel = _parallel_sensors(plant)
     f = omega / (2 * np.pi)
     data: dict = {"case": case.name}
     if is_paper_layout(lin):
@@ -334,12 +315,11 @@ def crosstalk_summary(model: Case | Plant) -> tuple[dict, dict]:
             "input": ct.input,
             "test_output": ct.test_output,
             "cross_output": ct.cross_output,
-            "parallel": (ct.test_output, ct.cross_output) in parallel,
             **_ratio_entry(ct, f),
         }
         for ct in results
     ]
-    return data, {"results": results, "parallel": parallel}
+    return data, {"results": results}
 
 
 def modes_summary(model: Case | Plant) -> tuple[dict, dict]:
