@@ -38,7 +38,7 @@ from ..errors import InputError
 from ..machine.batchmodel import LinearBatch, linearize_batch, stack
 from ..machine.case import Case
 from ..machine.model import Linear, assemble, linearize
-from .frequency import MODAL_COND_LIMIT, axis_sensor, frf, grid, one_blas_thread, peaks, sensors
+from .frequency import MODAL_COND_LIMIT, axis_sensor, cross_sensors, frf, grid, one_blas_thread, peaks, sensors
 
 __all__ = [
     "BUILD_BLOCK",
@@ -200,7 +200,8 @@ def metric_layout(lin: Linear) -> MetricLayout:
         test = axis_sensor(lin, i)
         if test is None:
             continue
-        cross = tuple(j for j, (_, _, o, ii) in enumerate(chans) if ii == i and o != test and unit[o] == unit[test])
+        others = cross_sensors(lin, i)
+        cross = tuple(j for j, (_, _, o, ii) in enumerate(chans) if ii == i and o in others)
         if not cross:
             continue
         own = next(j for j, (_, _, o, ii) in enumerate(chans) if ii == i and o == test)

@@ -28,6 +28,7 @@ __all__ = [
     "Peak",
     "axis_sensor",
     "case_peaks",
+    "cross_sensors",
     "crosstalk",
     "crosstalk_all",
     "deflection",
@@ -320,6 +321,38 @@ def axis_sensor(lin: Linear, input_name: str) -> str | None:
     return axes.get(input_name)
 
 
+def cross_sensors(lin: Linear, input_name: str) -> tuple[str, ...]:
+    """The cross-axis sensors of a drive: its own-axis sensor's unit, another direction.
+
+    A sensor along the own-axis sensor's direction at another point (a second vertical
+    accelerometer under the vertical drive) sees the same axis: its ratio is that axis'
+    non-uniformity, not cross-talk, so it is left out when the model knows its sensors'
+    directions (:attr:`xtalk.machine.model.Linear.directions`).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    input_name : str
+        Input name.
+
+    Returns
+    -------
+    tuple of str
+        Sensor outputs in model order; empty for a drive without a sensor on its axis.
+    """
+    test = axis_sensor(lin, input_name)
+    if test is None:
+        return ()
+    unit = lin.output_units[lin.output(test)]
+    along = dict(zip(lin.sensors, lin.directions, strict=True)) if lin.directions else {}
+
+    def same_axis(other: str) -> bool:
+        return test in along and other in along and abs(abs(float(np.dot(along[test], along[other]))) - 1.0) <= 1e-12
+
+    return tuple(o for o in sensors(lin) if o != test and lin.output_units[lin.output(o)] == unit and not same_axis(o))
+
+
 #: The paper table's drives and the sensors on their axes.
 _PAPER_AXES = (("e_h", "a_h_center"), ("e_v", "a_v_edge"))
 
@@ -499,12 +532,7 @@ def crosstalk_all(
     response: np.ndarray | None = None,
     inputs: tuple[str, ...] | None = None,
 ) -> list[CrossTalk]:
-    """Cross-talk of every drive to every sensor of its test axis' unit along another direction.
-
-    A sensor along the test sensor's own direction at another point (a second vertical
-    accelerometer under the vertical drive) sees the same axis, so its ratio is that axis'
-    non-uniformity, not cross-talk: it is left out when the model knows its sensors' directions
-    (:attr:`xtalk.machine.model.Linear.directions`).
+    """Cross-talk of every drive at each of its cross-axis sensors (:func:`cross_sensors`).
 
     Parameters
     ----------
@@ -528,20 +556,12 @@ def crosstalk_all(
     lin = as_linear(model, "crosstalk_all")
     h = frf(lin, omega) if response is None else response
     zero = structural_zeros(lin, h)
-    along = dict(zip(lin.sensors, lin.directions, strict=True)) if lin.directions else {}
-
-    def same_axis(a: str, b: str) -> bool:
-        return a in along and b in along and abs(abs(float(np.dot(along[a], along[b]))) - 1.0) <= 1e-12
 
     out = []
     for input_name in lin.inputs if inputs is None else inputs:
         test = axis_sensor(lin, input_name)
-        if test is None:
-            continue
-        unit = lin.output_units[lin.output(test)]
-        for cross in sensors(lin):
-            if cross != test and lin.output_units[lin.output(cross)] == unit and not same_axis(test, cross):
-                out.append(_crosstalk(lin, h, omega, limit, input_name, test, cross, zero))
+        for cross in cross_sensors(lin, input_name):
+            out.append(_crosstalk(lin, h, omega, limit, input_name, test, cross, zero))
     return out
 
 

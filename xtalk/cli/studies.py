@@ -277,6 +277,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     m = result.metrics
     at = ", ".join(f"{k} = {v:.4g}" for k, v in nom["at"].items())
     ou = units[best.objective]
+    ou = "" if ou == "1" else f" {ou}"  # a ratio has no unit to print
     text = [
         f"case {c.name}: sweep of {' x '.join(f'{a.name} ({a.values.size})' for a in axes)} = {data['n_points']} points"
     ]
@@ -297,7 +298,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             )
     text.append(
         f"design: {along} minimising {best.objective}{' at ' + at if at else ''}: {_si(nom['value'], unit)} "
-        f"gives {nom['objective']:.4g} {ou} (case value {_si(nom['case_value'], unit)} gives {nom['case_objective']:.4g} {ou})"
+        f"gives {nom['objective']:.4g}{ou} (case value {_si(nom['case_value'], unit)} gives {nom['case_objective']:.4g}{ou})"
     )
     for name, row in data["paper_cases"].items():
         text.append(
