@@ -30,6 +30,7 @@ overrides (:func:`parse_set`) refuse a key given twice.
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import re
@@ -671,23 +672,24 @@ def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
             _merge_machine(machine, doc["machine"], p)
     if not machine:  # the paper's two-axis layout, as the shipped basic.toml states it
         _merge_machine(machine, _read_toml(CASES_DIR / "basic.toml")["machine"], CASES_DIR / "basic.toml")
-    from .topology import referenced_keys  # topology builds on this module
+    from .topology import describe, referenced_keys  # topology builds on this module
 
     used = referenced_keys(machine)
-    for key in values:
-        if key not in SCHEMA and not key.startswith("effects.") and key not in used:
-            close = [k for k in (*SCHEMA, *used) if k.split(".")[-1] == key.split(".")[-1]]
-            hint = f" Did you mean {close[0]!r}?" if close else ""
+    unused = [k for k in values if k not in SCHEMA and not k.startswith("effects.") and k not in used]
+    missing = sorted(k for k in used - set(values) if k not in SCHEMA or SCHEMA[k].default is None)
+    # a declared key close to one the machine uses but no file states is a typo: say so first
+    for key in unused:
+        close = difflib.get_close_matches(key, missing, n=1)
+        if close:
             raise InputError(
-                f"{values[key].file}: {key} is neither a key of the case schema (xtalk info --keys) nor used by "
-                f"the [machine] table; expected a known key or one a machine part refers to.{hint}"
+                f"{values[key].file}: {key} is stated but no machine part uses it, and the machine uses {close[0]}, "
+                f"which no file states; expected one spelling in both places (a typo?)."
             )
-    for key in sorted(used - set(values)):
-        if key not in SCHEMA or SCHEMA[key].default is None:
-            raise InputError(
-                f'{path}: missing key {key}: the machine uses it and no file of the case states it; expected {{value = ..., unit = "...", '
-                f'source = "..."}} as {key.rsplit(".", 1)[-1]} in [{key.rsplit(".", 1)[0]}] of this file or of a case it extends.'
-            )
+    for key in missing:
+        raise InputError(
+            f'{path}: missing key {key}: the machine uses it and no file of the case states it; expected {{value = ..., unit = "...", '
+            f'source = "..."}} as {key.rsplit(".", 1)[-1]} in [{key.rsplit(".", 1)[0]}] of this file or of a case it extends.'
+        )
     for key, spec in SCHEMA.items():
         if key not in values and (key in used or key in _GENERAL or spec.default is not None):
             if spec.default is None:
@@ -698,7 +700,23 @@ def load(name_or_path: str | Path, cases_dir: Path | None = None) -> Case:
             values[key] = Value(spec.default, spec.unit, "xtalk default", "xtalk", f"{spec.default} {spec.unit}")
     _check_relations(values, str(path))
     title = str(docs[0].get("title", path.stem))
-    return Case(path.stem, title, tuple(str(p) for p in reversed(chain)), MappingProxyType(values), (), machine)
+    loaded = Case(path.stem, title, tuple(str(p) for p in reversed(chain)), MappingProxyType(values), (), machine)
+    # a bad part (unknown body, plain number, unit mismatch) is named here, on loading, rather than
+    # inside an analysis; it goes before the unused-key check, as a part that writes a plain number
+    # where it meant a key leaves that key unused
+    describe(loaded)
+    for key in unused:
+        raise _unused(values[key].file, key, next(iter(difflib.get_close_matches(key, [*SCHEMA, *used], n=1)), ""))
+    return loaded
+
+
+def _unused(file: str, key: str, close: str) -> InputError:
+    """The error for a declared key no machine part uses (a typo guard)."""
+    hint = f" Did you mean {close!r}?" if close else ""
+    return InputError(
+        f"{file}: {key} is neither a key of the case schema (xtalk info --keys) nor used by "
+        f"the [machine] table; expected a known key or one a machine part refers to.{hint}"
+    )
 
 
 #: Kinds of machine part (each a table of named parts) and the other keys of ``[machine]``.

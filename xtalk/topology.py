@@ -592,6 +592,7 @@ def referenced_keys(machine: Mapping) -> set[str]:
         Dotted keys.
     """
     keys: set[str] = set()
+    files = machine.get("files") or {}
     for kind, fields in FIELDS.items():
         for name, part in (machine.get(kind) or {}).items():
             if not isinstance(part, Mapping):
@@ -602,7 +603,10 @@ def referenced_keys(machine: Mapping) -> set[str]:
                 for item in items:
                     for sub in item if isinstance(item, (list, tuple)) else [item]:
                         if form in ("expr", "point", "inertia") and isinstance(sub, str) and sub:
-                            keys.update(expression_keys(sub, f"machine.{kind}.{name}.{field}"))
+                            where = f"machine.{kind}.{name}.{field}"
+                            if f"{kind}.{name}" in files:
+                                where = f"{files[f'{kind}.{name}']}: {where}"
+                            keys.update(expression_keys(sub, where))
     for role in ("half_length", "force_line"):
         if isinstance((machine.get("targets") or {}).get(role), str):
             keys.add(machine["targets"][role])
