@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xtalk import case
 from xtalk.cli import main
+from xtalk.machine import case
 
 BASIC = case.CASES_DIR / "basic.toml"
 
@@ -209,7 +209,7 @@ def test_symmetric_table_reports_structural_zeros(capsys, tmp_path):
 
 
 def test_figures_draw_no_rounding_noise_for_zero_channels(paper_cases):
-    from xtalk import plots, summary
+    from xtalk.output import plots, summary
 
     c = paper_cases["afl"].with_values({"geometry.force_height": -0.005})
     _, arrays = summary.crosstalk_summary(c)
@@ -228,14 +228,14 @@ def test_figures_draw_no_rounding_noise_for_zero_channels(paper_cases):
 
 
 def test_progress_bar_has_no_nan_eta_and_is_silent_off_a_terminal(capsys, monkeypatch, tmp_path):
-    from xtalk.cli import _Progress
+    from xtalk.cli.progress import Progress
 
-    bar = _Progress("check", "points")  # default: only on a terminal; capsys's stderr is none
+    bar = Progress("check", "points")  # default: only on a terminal; capsys's stderr is none
     bar(0, 4)
     bar(2, 4)
     bar.close()
     assert capsys.readouterr().err == ""
-    bar = _Progress("check", "points", True)
+    bar = Progress("check", "points", True)
     bar(1, 4)  # the first report has no rate yet: no ETA rather than "ETA nan"
     first = capsys.readouterr().err
     bar(3, 4)

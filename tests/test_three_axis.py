@@ -28,7 +28,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from xtalk import case, frequency, model
+from xtalk.analysis import frequency
+from xtalk.machine import case, model
 from xtalk.cli import main
 
 CASE = "three_axis"

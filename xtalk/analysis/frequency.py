@@ -1,0 +1,564 @@
+"""Frequency response of the linear model: MIMO FRF, peaks, cross-talk.
+
+The FRF is a modal sum over the balanced model's poles (vectorised over all frequencies), with
+an exact batched solve as the fallback for near-defective models; tests/benchmarks/bench_frf.py
+measures both against python-control.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..machine.case import Case
+from ..machine.convert import as_linear, signal_units, system_name
+from ..machine.model import Linear, Plant, assemble, linearize
+
+if TYPE_CHECKING:
+    import control
+
+__all__ = [
+    "MODAL_COND_LIMIT",
+    "PAPER_CHANNELS",
+    "ZERO_CHANNEL_REL",
+    "CrossTalk",
+    "Peak",
+    "axis_sensor",
+    "case_peaks",
+    "crosstalk",
+    "crosstalk_all",
+    "deflection",
+    "frd",
+    "frf",
+    "grid",
+    "peaks",
+    "sensors",
+]
+
+#: What the analyses accept as a model (see :mod:`xtalk.machine.convert`).
+Model = Any
+
+PAPER_CHANNELS = ("a_h_center", "a_v_edge")
+#: A channel is structurally zero ("zero by symmetry") when its largest response over the band is
+#: below this fraction of the larger of two scales: the same output's largest response to any
+#: input, and the same input's largest response at any output of the same unit. Why 1e-9: the
+#: modal FRF is accurate to about cond(V) * eps of a channel's scale, at most MODAL_COND_LIMIT *
+#: 2.2e-16 = 2.2e-10 (the solve is exact to ~1e-15), so rounding noise stays below it; a physical
+#: coupling stays far above it (the basic case's e_h -> a_v_edge peak is proportional to the
+#: force-line lever arm, 2.9e-5 of the scale per µm of arm, so 1e-9 is an arm of 3e-11 m, while
+#: the symmetric table's rounding noise is ~1e-14 of the scale) [1].
+ZERO_CHANNEL_REL = 1e-9
+#: What reports, tables and JSON say for a structurally zero channel.
+ZERO_REASON = "no coupling: zero by symmetry"
+
+
+#: Above this eigenvector condition number (after balancing) the modal FRF falls back to the
+#: exact solve; modal sums lose about cond(V) * eps of accuracy relative to the channel peak.
+MODAL_COND_LIMIT = 1e6
+
+
+def frf(model: Model, omega: np.ndarray, method: str = "auto") -> np.ndarray:
+    """Complex frequency response H[k, output, input] at angular frequencies ``omega``.
+
+    For python-control's axis order and type see :func:`frd`.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.machine.convert`).
+    omega : array_like
+        Angular frequencies [rad/s].
+    method : {"auto", "modal", "solve"}
+        ``solve``: one batched complex solve ``(j omega I - A) X = B`` per frequency, exact and
+        what python-control does. ``modal``: the balanced model's eigen-decomposition, ``H = sum
+        R_k / (j omega - lambda_k) + D``, about 50x faster on many frequencies. ``auto``: modal
+        unless the balanced eigenvectors are ill-conditioned (near-defective modes), then solve.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_omega, n_outputs, n_inputs), in output units per input unit (e.g. (m/s^2)/V).
+
+    """
+    lin = as_linear(model, "frf")
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    if method not in ("auto", "modal", "solve"):
+        raise ValueError(f"frf: method must be 'auto', 'modal' or 'solve', got {method!r}")
+    if method != "solve":
+        residues = _residues(lin)
+        if residues is not None or method == "modal":
+            if residues is None:
+                raise ValueError("frf: the model's modes are near-defective; use method='solve'")
+            lam, r = residues
+            g = 1.0 / (1j * omega[:, None] - lam[None, :])
+            return (g @ r).reshape(omega.size, *lin.D.shape) + lin.D
+    n = lin.A.shape[0]
+    lhs = 1j * omega[:, None, None] * np.eye(n) - lin.A
+    x = np.linalg.solve(lhs, np.broadcast_to(lin.B.astype(complex), (omega.size, *lin.B.shape)))
+    return lin.C @ x + lin.D
+
+
+def _residues(lin: Linear) -> tuple[np.ndarray, np.ndarray] | None:
+    """Poles and flattened residue matrices of the balanced model, or None if ill-conditioned."""
+    from scipy.linalg import matrix_balance
+
+    # states span metres, m/s and amperes: balancing brings cond(V) from ~1e5 to ~1e1
+    a_bal, (scale, _) = matrix_balance(lin.A, permute=False, separate=True)
+    lam, v = np.linalg.eig(a_bal)
+    if np.linalg.cond(v) > MODAL_COND_LIMIT:
+        return None
+    cv = (lin.C * scale) @ v
+    wb = np.linalg.solve(v, lin.B / scale[:, None])
+    r = (cv.T[:, :, None] * wb[:, None, :]).reshape(lam.size, -1)
+    return lam, r
+
+
+def frd(model: Model, freq_hz: Any = None) -> control.FrequencyResponseData:
+    """The frequency response as a python-control ``FrequencyResponseData``.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.machine.convert`).
+    freq_hz : float or array_like, optional
+        Frequencies [Hz]; default the case's analysis band (:func:`grid`; required for a
+        ``Linear`` or ``StateSpace``, which have no case).
+
+    Returns
+    -------
+    control.FrequencyResponseData
+        python-control's axis order ``[output, input, frequency]``, ``omega`` in rad/s, the
+        model's signal names (``F['a_v_edge', 'e_h']``), named after the case, with the signal
+        units in ``.units`` like :func:`xtalk.machine.convert.statespace`.
+
+    """
+    import control
+
+    case = model if isinstance(model, Case) else model.case if isinstance(model, Plant) else None
+    if freq_hz is None:
+        if case is None:
+            raise TypeError(f"frd: freq_hz is required for a {type(model).__name__} (it has no case analysis band).")
+        omega = grid(case)
+    else:
+        omega = 2 * np.pi * np.atleast_1d(np.asarray(freq_hz, dtype=float))
+    lin = as_linear(model, "frd")
+    h = frf(lin, omega)
+    name = system_name(case) if case is not None else getattr(model, "name", "xtalk")
+    out = control.frd(np.moveaxis(h, 0, -1), omega, inputs=list(lin.inputs), outputs=list(lin.outputs), name=name)
+    out.units = signal_units(lin) if isinstance(model, (Case, Plant)) else signal_units(model)
+    return out
+
+
+def structural_zeros(lin: Linear, response: np.ndarray) -> np.ndarray:
+    """Which channels are zero by symmetry (structurally zero) on the evaluated band.
+
+    A channel (output, input) is structurally zero when its largest magnitude over the band is at
+    most :data:`ZERO_CHANNEL_REL` times the larger of the same output's largest response to any
+    input and the same input's largest response at any output of the same unit. Comparing with
+    both scales keeps the decision independent of units and of which side of the channel is
+    weak; its "response" is rounding noise at an arbitrary frequency and must not be reported as
+    a peak or a ratio.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model (its output units group the outputs).
+    response : numpy.ndarray
+        FRF from :func:`frf`, shape (n_omega, n_outputs, n_inputs).
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean array (n_outputs, n_inputs), True for structurally zero channels.
+
+    """
+    mag = np.abs(response).max(axis=0)
+    scale = np.repeat(mag.max(axis=1, keepdims=True), mag.shape[1], axis=1)
+    units = np.asarray(lin.output_units)
+    for u in set(lin.output_units):
+        rows = units == u
+        scale[rows] = np.maximum(scale[rows], mag[rows].max(axis=0))
+    return mag <= ZERO_CHANNEL_REL * scale
+
+
+def grid(case: Case) -> np.ndarray:
+    """The case's analysis band as angular frequencies [rad/s].
+
+    Parameters
+    ----------
+    case : Case
+        The case (``analysis.fmin``, ``analysis.fmax``, ``analysis.points``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Evenly spaced angular frequencies [rad/s].
+
+    """
+    return 2 * np.pi * np.linspace(case["analysis.fmin"], case["analysis.fmax"], int(case["analysis.points"]))
+
+
+@dataclass(frozen=True)
+class Peak:
+    """Largest response of one channel in the analysis band at the case's drive level.
+
+    Attributes
+    ----------
+    output : str
+        Output channel.
+    input : str
+        Driven input.
+    omega : float
+        Peak angular frequency; NaN for a channel that is zero by symmetry [rad/s].
+    amplitude : float
+        Response amplitude at the drive level (m/s^2 for accelerations) [output unit].
+
+    """
+
+    output: str
+    input: str
+    omega: float
+    amplitude: float
+
+    @property
+    def zero_by_symmetry(self) -> bool:
+        """True for a structurally zero channel (:func:`structural_zeros`): no peak, no amplitude."""
+        return bool(np.isnan(self.omega))
+
+    @property
+    def freq_hz(self) -> float:
+        """Peak frequency [Hz]."""
+        return self.omega / (2 * np.pi)
+
+
+def _refine(lin: Linear, out: int, inp: int, omega: np.ndarray, mag: np.ndarray) -> tuple[float, float]:
+    """Golden-section refinement of the grid maximum, so peaks do not snap to the grid."""
+    k = int(np.argmax(mag))
+    lo, hi = omega[max(k - 1, 0)], omega[min(k + 1, omega.size - 1)]
+    g = (np.sqrt(5) - 1) / 2
+
+    def f(w: float) -> float:
+        return float(np.abs(frf(lin, np.array([w]), method="solve")[0, out, inp]))
+
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(40):
+        if fc > fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    w = (a + b) / 2
+    best = max((f(w), w), (float(mag[k]), float(omega[k])))
+    return float(best[1]), float(best[0])
+
+
+def sensors(lin: Linear) -> tuple[str, ...]:
+    """The sensor outputs of a linear model (the paper's two for a model without that record).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    Returns
+    -------
+    tuple of str
+        Output names.
+    """
+    return lin.sensors or tuple(o for o in PAPER_CHANNELS if o in lin.outputs)
+
+
+def axis_sensor(lin: Linear, input_name: str) -> str | None:
+    """The sensor on a drive's own axis (the test axis of its cross-talk ratio), None if it has none.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model; its ``axes`` pair each input with its sensor (the paper's table:
+        ``e_h`` -> ``a_h_center``, ``e_v`` -> ``a_v_edge``).
+    input_name : str
+        Input name.
+
+    Returns
+    -------
+    str or None
+        Output name.
+    """
+    axes = dict(lin.axes) or {i: o for i, o in _PAPER_AXES if i in lin.inputs and o in lin.outputs}
+    return axes.get(input_name)
+
+
+#: The paper table's drives and the sensors on their axes.
+_PAPER_AXES = (("e_h", "a_h_center"), ("e_v", "a_v_edge"))
+
+
+def peaks(
+    model: Model,
+    omega: np.ndarray | None = None,
+    drive: float | None = None,
+    input_name: str | None = None,
+    outputs: str | tuple[str, ...] | None = None,
+    response: np.ndarray | None = None,
+) -> dict[str, Peak]:
+    """Peak frequency and amplitude of each output for a sine drive of amplitude ``drive``.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.machine.convert`).
+    omega : numpy.ndarray, optional
+        Search grid [rad/s]; the maximum on it is refined between its neighbours. Default: the
+        case's analysis band (required for a model without a case).
+    drive : float, optional
+        Drive amplitude e_d; default the case's ``drive.level`` (required without a case) [V].
+    input_name : str, optional
+        Driven input (``e_h``); default the model's first input.
+    outputs : str or tuple of str, optional
+        Output channel(s); default every sensor (:func:`sensors`).
+    response : numpy.ndarray, optional
+        FRF already evaluated on ``omega`` (from :func:`frf`).
+
+    Returns
+    -------
+    dict
+        Output name -> :class:`Peak`.
+
+    """
+    case = model if isinstance(model, Case) else model.case if isinstance(model, Plant) else None
+    if case is None and (omega is None or drive is None):
+        raise TypeError(f"peaks: omega and drive are required for a {type(model).__name__} (it has no case).")
+    omega = grid(case) if omega is None else np.atleast_1d(np.asarray(omega, dtype=float))
+    drive = case["drive.level"] if drive is None else drive
+    lin = as_linear(model, "peaks")
+    input_name = lin.inputs[0] if input_name is None else input_name
+    outputs = sensors(lin) if outputs is None else (outputs,) if isinstance(outputs, str) else tuple(outputs)
+    h = frf(lin, omega) if response is None else response
+    inp = lin.input(input_name)
+    zero = structural_zeros(lin, h)
+    result = {}
+    for name in outputs:
+        out = lin.output(name)
+        mag = np.abs(h[:, out, inp])
+        if zero[out, inp]:
+            # its "maximum" would be rounding noise at an arbitrary frequency
+            result[name] = Peak(name, input_name, float("nan"), 0.0)
+            continue
+        w, peak = _refine(lin, out, inp, omega, mag)
+        result[name] = Peak(name, input_name, w, peak * drive)
+    return result
+
+
+@dataclass(frozen=True)
+class CrossTalk:
+    """Cross-talk of one drive axis.
+
+    Attributes
+    ----------
+    input : str
+        Driven input.
+    test_output, cross_output : str
+        The axis under test and the cross axis.
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    transfer : numpy.ndarray
+        Complex cross-talk transfer function input -> cross output [(m/s^2)/V].
+    ratio : numpy.ndarray
+        Cross-axis ratio |a_cross| / |a_test| [1].
+    limit : float
+        Allowed cross-axis ratio [1].
+    zero_by_symmetry : bool
+        The cross channel is structurally zero (:func:`structural_zeros`): ``transfer`` and
+        ``ratio`` hold rounding noise only and are not reported.
+
+    """
+
+    input: str
+    test_output: str
+    cross_output: str
+    omega: np.ndarray
+    transfer: np.ndarray
+    ratio: np.ndarray
+    limit: float
+    zero_by_symmetry: bool = False
+
+    @property
+    def peak_index(self) -> int:
+        """Index of the worst cross-axis ratio."""
+        return int(np.argmax(self.ratio))
+
+    @property
+    def exceeded_hz(self) -> list[tuple[float, float]]:
+        """Frequency bands [Hz] where the ratio exceeds the limit, as (start, end) pairs."""
+        over = self.ratio > self.limit
+        if self.zero_by_symmetry:
+            return []
+        bands, start = [], None
+        f = self.omega / (2 * np.pi)
+        for k, flag in enumerate(over):
+            if flag and start is None:
+                start = f[k]
+            if not flag and start is not None:
+                bands.append((float(start), float(f[k - 1])))
+                start = None
+        if start is not None:
+            bands.append((float(start), float(f[-1])))
+        return bands
+
+
+def crosstalk(
+    model: Model,
+    omega: np.ndarray,
+    limit: float = 0.45,
+    input_name: str | None = None,
+    response: np.ndarray | None = None,
+    cross_output: str | None = None,
+) -> CrossTalk:
+    """Cross-talk transfer function and cross-axis ratio for one drive axis and one cross sensor.
+
+    The test axis is the sensor on the drive's own axis (:func:`axis_sensor`); the cross axis is
+    ``cross_output``, by default the other sensor of the same unit with the worst ratio. For the
+    paper's table: for ``e_h`` the test axis is ``a_h_center`` and the cross axis ``a_v_edge``;
+    for ``e_v`` the other way round.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.machine.convert`).
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    limit : float
+        Allowed cross-axis ratio [1].
+    input_name : str, optional
+        Driven input (``e_h``); default the model's first input.
+    response : numpy.ndarray, optional
+        FRF already evaluated on ``omega`` (from :func:`frf`).
+    cross_output : str, optional
+        Cross-axis sensor; default the worst of the other sensors of the test axis' unit.
+
+    Returns
+    -------
+    CrossTalk
+        Transfer function, ratio and the bands above the limit.
+
+    Raises
+    ------
+    ValueError
+        For an input without a sensor on its axis, or without another sensor to compare.
+
+    """
+    lin = as_linear(model, "crosstalk")
+    h = frf(lin, omega) if response is None else response
+    input_name = lin.inputs[0] if input_name is None else input_name
+    results = crosstalk_all(lin, omega, limit, response=h, inputs=(input_name,))
+    if cross_output is None:
+        if not results:
+            raise ValueError(f"crosstalk: input {input_name} has no sensor on its axis and another to compare")
+        return max(results, key=lambda c: -1.0 if c.zero_by_symmetry else float(c.ratio.max()))
+    match = [c for c in results if c.cross_output == cross_output]
+    if not match:
+        raise ValueError(f"crosstalk: {cross_output} is not a cross-axis sensor of {input_name}")
+    return match[0]
+
+
+def crosstalk_all(
+    model: Model,
+    omega: np.ndarray,
+    limit: float = 0.45,
+    response: np.ndarray | None = None,
+    inputs: tuple[str, ...] | None = None,
+) -> list[CrossTalk]:
+    """Cross-talk of every drive to every other sensor of its test axis' unit.
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.convert`).
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    limit : float
+        Allowed cross-axis ratio [1].
+    response : numpy.ndarray, optional
+        FRF already evaluated on ``omega`` (from :func:`frf`).
+    inputs : tuple of str, optional
+        Drives to evaluate; default every input with a sensor on its axis.
+
+    Returns
+    -------
+    list of CrossTalk
+        One per (input, cross sensor), inputs in model order, sensors in model order.
+
+    """
+    lin = as_linear(model, "crosstalk_all")
+    h = frf(lin, omega) if response is None else response
+    zero = structural_zeros(lin, h)
+    out = []
+    for input_name in lin.inputs if inputs is None else inputs:
+        test = axis_sensor(lin, input_name)
+        if test is None:
+            continue
+        unit = lin.output_units[lin.output(test)]
+        for cross in sensors(lin):
+            if cross != test and lin.output_units[lin.output(cross)] == unit:
+                out.append(_crosstalk(lin, h, omega, limit, input_name, test, cross, zero))
+    return out
+
+
+def _crosstalk(
+    lin: Linear, h: np.ndarray, omega: np.ndarray, limit: float, input_name: str, test: str, cross: str, zero
+) -> CrossTalk:
+    inp = lin.input(input_name)
+    t = h[:, lin.output(cross), inp]
+    ratio = np.abs(t) / np.maximum(np.abs(h[:, lin.output(test), inp]), np.finfo(float).tiny)
+    return CrossTalk(input_name, test, cross, np.asarray(omega), t, ratio, limit, bool(zero[lin.output(cross), inp]))
+
+
+def case_peaks(case: Case) -> dict[str, Peak]:
+    """The peaks of every sensor under the first drive: the paper's Table 2-3 quantities for its cases.
+
+    Parameters
+    ----------
+    case : Case
+        The case (its analysis band and drive level).
+
+    Returns
+    -------
+    dict
+        Sensor name (``a_h_center`` and ``a_v_edge``) -> :class:`Peak`.
+
+    """
+    lin = linearize(assemble(case))
+    return peaks(lin, grid(case), case["drive.level"])
+
+
+def deflection(model: Model, omega: float, input_name: str | None = None) -> np.ndarray:
+    """Complex state amplitudes per volt of drive at one angular frequency [state unit / V].
+
+    The first entries are the mechanical coordinates, so this is the operating deflection shape
+    the paper draws in Fig. 11/13/15 (displacement responses at a peak frequency).
+
+    Parameters
+    ----------
+    model : Case, Plant, Linear or control.StateSpace
+        The model (see :mod:`xtalk.machine.convert`).
+    omega : float
+        Angular frequency [rad/s].
+    input_name : str, optional
+        Driven input (``e_h``); default the model's first input.
+
+    Returns
+    -------
+    numpy.ndarray
+        One complex amplitude per state [state unit / V].
+
+    """
+    lin = as_linear(model, "deflection")
+    input_name = lin.inputs[0] if input_name is None else input_name
+    n = lin.A.shape[0]
+    return np.linalg.solve(1j * omega * np.eye(n) - lin.A, lin.B[:, lin.input(input_name)].astype(complex))

@@ -1,0 +1,321 @@
+"""Exports of the linear model for other tools: MATLAB ``.mat``, Rattlesnake ``.npz``, FRF as CSV.
+
+Three formats, each written atomically (temporary file in the target folder, then rename):
+
+``mat``
+    The linear model ``x' = A x + B e``, ``y = C x + D e`` exactly as :func:`xtalk.machine.model.linearize`
+    gives it, for MATLAB users (``scipy.io.savemat``, MATLAB 5 format): matrices ``A``, ``B``, ``C``,
+    ``D`` and cell arrays ``state_names``, ``state_units``, ``input_names``, ``input_units``,
+    ``output_names``, ``output_units``, plus ``case`` and ``xtalk_version``. In MATLAB:
+    ``m = load('basic.mat'); G = ss(m.A, m.B, m.C, m.D, 'StateName', m.state_names, ...)``.
+
+``npz``
+    The layout that Sandia's Rattlesnake vibration controller integrates as "State Space" virtual
+    hardware: a NumPy archive with fields ``A``, ``B``, ``C``, ``D`` (Rattlesnake's
+    ``components/state_space_virtual_hardware.py`` reads ``data['A']`` ... ``data['D']`` from a
+    ``.npz`` via ``numpy.load`` or from a ``.mat`` via ``scipy.io.loadmat`` and builds
+    ``scipy.signal.StateSpace`` from them). Rattlesnake's inputs ``u`` are the signals it sends
+    out, in the order of the excitation rows of its channel table; its outputs ``y`` are every
+    acquisition row of the channel table, in order. Rattlesnake requires the excitation to be
+    measured too (on real hardware the drive signal is teed back into an acquisition channel), so
+    the model must echo its inputs as outputs: a row block of zeros in ``C`` and the identity in
+    ``D`` (Rattlesnake User's Manual, "Synthetic Example Problem using State Space Matrices",
+    sandialabs/rattlesnake-vibration-controller, dev/book .../example_state_space). xtalk's archive
+    therefore holds ``C = [C_xtalk; 0]`` and ``D = [D_xtalk; I]``: the outputs are xtalk's outputs
+    (``a_h_center``, ``a_v_edge`` [m/s^2], currents [A], coil forces [N], film closings [m]) followed
+    by the echoed drive signals ``e_h``, ``e_v`` [V]. The channel table must list the response
+    channels in ``output_names`` order, then the two drive channels with their feedback devices.
+    Extra fields (names, units) are plain unicode arrays that Rattlesnake ignores and that load
+    without pickle.
+
+``csv``
+    The FRF of the linear model on the case's analysis band (``analysis.fmin`` .. ``analysis.fmax``,
+    ``analysis.points``) for every output and input, in the one CSV layout of xtalk, the layout of
+    measured FRFs (:mod:`xtalk.io.measurement`, the same writer as ``xtalk frf --csv``): ``# units:``
+    (one unit per channel) and ``# source:`` comment lines, a header ``freq_hz,<output>/<input>:re,
+    <output>/<input>:im,...``, one row per frequency with 17 significant digits (re/im round-trip
+    exactly). ``xtalk.io.measurement.load`` and ``pandas.read_csv(path, comment="#")`` read it back.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..analysis.frequency import frf, grid
+from ..errors import InputError
+from ..io.measurement import Measurement, unit_for
+from ..io.measurement import write_csv as write_measurement_csv
+from ..machine.case import Case
+from ..machine.model import DOF_UNITS, DOFS, Linear, assemble, linearize
+
+__all__ = [
+    "FORMATS",
+    "INPUT_UNIT",
+    "Exported",
+    "export",
+    "frf_measurement",
+    "model_arrays",
+    "rattlesnake_arrays",
+    "state_units",
+    "write_csv",
+    "write_mat",
+    "write_npz",
+]
+
+FORMATS = ("mat", "npz", "csv")
+
+#: Unit of each input of the linear model.
+INPUT_UNIT = "V"
+
+
+@dataclass(frozen=True)
+class Exported:
+    """Arrays of one export, before they are written.
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        State-space matrices in SI units (for ``npz``: with the echoed inputs appended to C and D).
+    state_names, input_names, output_names : tuple of str
+        Signal names, in matrix order.
+    state_units, input_units, output_units : tuple of str
+        Unit of each signal.
+
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    input_units: tuple[str, ...]
+    output_units: tuple[str, ...]
+
+
+def state_units(lin: Linear) -> tuple[str, ...]:
+    """Units of the states, from their names: coordinates, ``v_<coordinate>`` rates, ``i_*`` currents.
+
+    A state this version does not know (an effect may add some) gets the unit ``unknown``.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    """
+    known = dict(zip(DOFS, DOF_UNITS, strict=True))
+
+    def unit(name: str) -> str:
+        if name in known:
+            return known[name]
+        if name.startswith("v_") and name[2:] in known:
+            return f"{known[name[2:]]}/s"
+        return "A" if name in ("i_h", "i_v") else "unknown"
+
+    return tuple(unit(s) for s in lin.states)
+
+
+def model_arrays(lin: Linear) -> Exported:
+    """The linear model as it is (the ``mat`` export).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    """
+    return Exported(
+        lin.A,
+        lin.B,
+        lin.C,
+        lin.D,
+        lin.states,
+        lin.inputs,
+        lin.outputs,
+        state_units(lin),
+        (INPUT_UNIT,) * len(lin.inputs),
+        lin.output_units,
+    )
+
+
+def rattlesnake_arrays(lin: Linear) -> Exported:
+    """The linear model with its inputs echoed as the last outputs (Rattlesnake's layout).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+
+    """
+    m = model_arrays(lin)
+    n_in = len(lin.inputs)
+    c = np.vstack([lin.C, np.zeros((n_in, lin.A.shape[0]))])
+    d = np.vstack([lin.D, np.eye(n_in)])
+    return Exported(
+        m.A,
+        m.B,
+        c,
+        d,
+        m.state_names,
+        m.input_names,
+        (*lin.outputs, *lin.inputs),
+        m.state_units,
+        m.input_units,
+        (*lin.output_units, *m.input_units),
+    )
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
+    """Write through a temporary file beside ``path``, then rename; nothing is left on failure."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _names(items: tuple[str, ...]) -> np.ndarray:
+    return np.array(items, dtype=object)  # savemat writes object arrays of str as cell arrays
+
+
+def write_mat(lin: Linear, path: Path, case_name: str = "") -> Path:
+    """Write the linear model to a MATLAB ``.mat`` file (see the module docstring).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    path : Path
+        Output file.
+    case_name : str
+        Case name stored with the model.
+
+    """
+    from scipy.io import savemat
+
+    m = model_arrays(lin)
+    content = {
+        "A": m.A,
+        "B": m.B,
+        "C": m.C,
+        "D": m.D,
+        "state_names": _names(m.state_names),
+        "state_units": _names(m.state_units),
+        "input_names": _names(m.input_names),
+        "input_units": _names(m.input_units),
+        "output_names": _names(m.output_names),
+        "output_units": _names(m.output_units),
+        "case": case_name,
+        "xtalk_version": __version__,
+    }
+    return _atomic(path, lambda tmp: savemat(tmp, content, format="5", oned_as="column"))
+
+
+def write_npz(lin: Linear, path: Path, case_name: str = "") -> Path:
+    """Write the Rattlesnake state-space archive (inputs echoed as the last outputs).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    path : Path
+        Output file.
+    case_name : str
+        Case name stored with the model.
+
+    """
+    r = rattlesnake_arrays(lin)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:  # a file object keeps numpy from appending another .npz
+            np.savez(
+                fh,
+                A=r.A,
+                B=r.B,
+                C=r.C,
+                D=r.D,
+                state_names=np.array(r.state_names),
+                state_units=np.array(r.state_units),
+                input_names=np.array(r.input_names),
+                input_units=np.array(r.input_units),
+                output_names=np.array(r.output_names),
+                output_units=np.array(r.output_units),
+                case=np.array(case_name),
+            )
+
+    return _atomic(path, write)
+
+
+def frf_measurement(lin: Linear, omega: np.ndarray, case_name: str = "") -> Measurement:
+    """The model's FRF on ``omega`` for every output and input, as a :class:`Measurement`.
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    case_name : str
+        Case name written into the measurement's source.
+
+    """
+    h = frf(lin, omega)
+    channels = tuple((out, inp) for out in lin.outputs for inp in lin.inputs)
+    response = h.reshape(omega.size, -1)  # output-major, as ``channels``
+    source = f"xtalk {__version__}: linear model FRF of case {case_name}, every output per input volt"
+    return Measurement(omega, channels, response, True, None, source, tuple(unit_for(o) for o, _ in channels))
+
+
+def write_csv(lin: Linear, omega: np.ndarray, path: Path, case_name: str = "") -> Path:
+    """Write the FRF as CSV in the layout of measured FRFs (:func:`xtalk.io.measurement.write_csv`).
+
+    Parameters
+    ----------
+    lin : Linear
+        The linear model.
+    omega : numpy.ndarray
+        Angular frequencies [rad/s].
+    path : Path
+        Output file.
+    case_name : str
+        Case name written into the file's source line.
+
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_measurement_csv(frf_measurement(lin, np.asarray(omega, dtype=float), case_name), path)
+
+
+def export(case: Case, fmt: str, path: Path) -> Path:
+    """Export the linear model of ``case`` in format ``fmt`` (``mat``, ``npz`` or ``csv``) to ``path``.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    fmt : str
+        ``mat``, ``npz`` or ``csv``.
+    path : Path
+        Output file.
+
+    """
+    if fmt not in FORMATS:
+        raise InputError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}.")
+    lin = linearize(assemble(case))
+    if fmt == "mat":
+        return write_mat(lin, path, case.name)
+    if fmt == "npz":
+        return write_npz(lin, path, case.name)
+    return write_csv(lin, grid(case), path, case.name)
