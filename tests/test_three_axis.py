@@ -29,8 +29,8 @@ import pytest
 import sympy as sp
 
 from xtalk.analysis import frequency
-from xtalk.machine import case, model
 from xtalk.cli import main
+from xtalk.machine import case, model
 
 CASE = "three_axis"
 DRIVES = ("e_x", "e_y", "e_z")
@@ -399,6 +399,12 @@ BAD = {
         "normal = [1, 0, 0]",
         "normal = [1, 1]",
         ("machine.films.x_1.normal", "[1, 1]", "three numbers"),
+    ),
+    "normal_with_a_string": (
+        THREE,
+        "normal = [1, 0, 0]",
+        'normal = ["1", 0, 0]',
+        ("machine.films.x_1.normal", "['1', 0, 0]", "three numbers"),
     ),
     "planar_y_normal": (
         BASIC,

@@ -701,9 +701,9 @@ def _point(case: Case, raw: object, where: str) -> np.ndarray:
 
 
 def _vector(raw: object, where: str, space: str) -> np.ndarray:
-    if isinstance(raw, list) and all(isinstance(v, (int, float)) for v in raw):
-        return _unit_vector(tuple(raw), where, space)
-    return _unit_vector(raw, where, space)  # type: ignore[arg-type]  # refused there with the message
+    if isinstance(raw, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
+        return _unit_vector(tuple(raw), where, space)  # a tuple: the cache needs a hashable key
+    raise InputError(f"{where} = {raw!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
 
 
 @functools.lru_cache(maxsize=4096)
@@ -712,7 +712,7 @@ def _unit_vector(raw: object, where: str, space: str) -> np.ndarray:
     ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw)  # type: ignore[union-attr]
     v = np.array(raw, dtype=float) if ok else np.zeros(3)
     if not ok or not np.all(np.isfinite(v)) or not np.any(v):
-        raise InputError(f"{where} = {raw!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
+        raise InputError(f"{where} = {list(raw)!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
     if space == "planar" and v[1] != 0 and "rotation" not in where:
         raise InputError(f"{where} = {list(raw)!r}: a planar machine moves in the x-z plane; expected y = 0.")
     unit = v / np.linalg.norm(v)
