@@ -43,7 +43,7 @@ OWN = {"e_x": "a_x_center", "e_y": "a_y_center", "e_z": "a_z_center"}
 #: (measured <= 1e-17); the modal sum cancels residues of modes that are degenerate in x and y, whose
 #: eigenvectors mix the two axes arbitrarily, to about cond(V) * eps of the largest residue
 #: (measured <= 3e-12 in current mode). Both limits lie five orders and more below the coupling of a
-#: force line only 1 um off the mass centre (8e-6 of the diagonal, see test_a_micrometre_offset_...).
+#: force line only 1 um off the mass centre (9e-6 of the diagonal, see test_a_micrometre_offset_...).
 ZERO_REL = {"solve": 1e-12, "modal": 1e-10}
 #: A coupling the geometry creates must exceed this fraction of the drive's own peak [1]
 #: (a 5 mm force-line offset gives 0.04).
@@ -129,7 +129,7 @@ def test_moving_the_x_line_up_couples_pitch_and_nothing_else(nominal, mode, meth
     moved = _with(base, geometry__x_force_height=5e-3)
     peaks = _peaks(moved, method)
     _assert_pattern(peaks, {("e_x", "a_z_edge"), ("e_z", "a_z_edge"), ("e_z", "a_z_side")}, method)
-    # the top sensor a_x_center, 68 mm above the mass centre, sees the pitch too
+    # a_x_center changes with the line: it sits 68 mm above the mass centre and sees the pitch
     _, h0 = _frf(base, method)
     lin1, h1 = _frf(moved, method)
     ax = lin1.output("a_x_center"), lin1.input("e_x")
