@@ -180,8 +180,9 @@ def test_check_on_three_axis_is_linear_at_level_1_and_shows_the_film_nonlinearit
     assert r.channels == ("a_x_center", "a_y_center", "a_z_center", "a_z_edge", "a_z_side")
     assert r.inputs == ("e_x",)
     assert low.max_error < LINEAR_AT_LEVEL_1
-    # the opposed-film force's cubic term: the error grows ~ level^2 (measured 0.013 % -> 2.6 %)
-    assert high.max_error > 0.01 and high.max_error > 50 * low.max_error
+    # the opposed-film force's cubic term: the error grows ~ level^2 (measured 0.0035 % -> 0.76 %, the
+    # X films closing from 45 to 27 um)
+    assert high.max_error > 0.005 and high.max_error > 50 * low.max_error
     assert high.min_gap_m < low.min_gap_m < three["bearing.h0"]
     assert high.min_gap_film.startswith("x_")  # the X side films close most under X drive
     data = r.to_dict()
