@@ -641,6 +641,7 @@ def referenced_keys(machine: Mapping) -> set[str]:
         Dotted keys.
     """
     keys: set[str] = set()
+    files = machine.get("files") or {}
     for kind, fields in FIELDS.items():
         for name, part in (machine.get(kind) or {}).items():
             if not isinstance(part, Mapping):
@@ -651,7 +652,10 @@ def referenced_keys(machine: Mapping) -> set[str]:
                 for item in items:
                     for sub in item if isinstance(item, (list, tuple)) else [item]:
                         if form in ("expr", "point", "inertia") and isinstance(sub, str) and sub:
-                            keys.update(expression_keys(sub, f"machine.{kind}.{name}.{field}"))
+                            where = f"machine.{kind}.{name}.{field}"
+                            if f"{kind}.{name}" in files:
+                                where = f"{files[f'{kind}.{name}']}: {where}"
+                            keys.update(expression_keys(sub, where))
     if isinstance((machine.get("targets") or {}).get("half_length"), str):
         keys.add(machine["targets"]["half_length"])
     for part in (machine.get("drivers") or {}).values():  # the key that places a driver's force line
@@ -697,9 +701,9 @@ def _point(case: Case, raw: object, where: str) -> np.ndarray:
 
 
 def _vector(raw: object, where: str, space: str) -> np.ndarray:
-    if isinstance(raw, list) and all(isinstance(v, (int, float)) for v in raw):
-        return _unit_vector(tuple(raw), where, space)
-    return _unit_vector(raw, where, space)  # type: ignore[arg-type]  # refused there with the message
+    if isinstance(raw, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
+        return _unit_vector(tuple(raw), where, space)  # a tuple: the cache needs a hashable key
+    raise InputError(f"{where} = {raw!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
 
 
 @functools.lru_cache(maxsize=4096)
@@ -708,7 +712,7 @@ def _unit_vector(raw: object, where: str, space: str) -> np.ndarray:
     ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw)  # type: ignore[union-attr]
     v = np.array(raw, dtype=float) if ok else np.zeros(3)
     if not ok or not np.all(np.isfinite(v)) or not np.any(v):
-        raise InputError(f"{where} = {raw!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
+        raise InputError(f"{where} = {list(raw)!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
     if space == "planar" and v[1] != 0 and "rotation" not in where:
         raise InputError(f"{where} = {list(raw)!r}: a planar machine moves in the x-z plane; expected y = 0.")
     unit = v / np.linalg.norm(v)
