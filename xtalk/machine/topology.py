@@ -690,7 +690,11 @@ def _scalar(case: Case, text: object, where: str, unit: str | tuple[str, ...], c
             "h0": "1 um to 1 mm (where the film model means anything)",
             "any": "a finite value",
         }[check]
-        raise InputError(f"{where} = {text!r} gives {value:g} {units[0]}; expected {expected}.")
+        origin = ""
+        if isinstance(text, str):  # say where the keys' values come from (a file, --set)
+            keys = _compiled(text, where)[0]
+            origin = " (" + ", ".join(f"{k} = {case.values[k].given} from {case.values[k].file}" for k in keys) + ")"
+        raise InputError(f"{where} = {text!r} gives {value:g} {units[0]}{origin}; expected {expected}.")
     return value
 
 

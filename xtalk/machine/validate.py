@@ -45,6 +45,8 @@ def model_is_finite(case: Case) -> bool:
             if not all(np.all(np.isfinite(m)) for m in (lin.A, lin.B, lin.C, lin.D)):
                 return False
             return bool(np.all(np.isfinite(np.linalg.eigvals(lin.A))))
+        except InputError:  # a value the assembly refuses says so itself (e.g. a negative mass)
+            raise
         except (ValueError, ArithmeticError, np.linalg.LinAlgError):
             return False
 
@@ -79,9 +81,10 @@ def culprits(case: Case, reference: Case) -> list[str]:
         reset[key] = reference.get(key)
         try:
             trial = case.with_values(reset, source="validate")
+            finite = model_is_finite(trial)
         except InputError:  # a reset that breaks a relation (r_i < r_o): keep going with the next key
             continue
-        if model_is_finite(trial):
+        if finite:
             return _minimal(case, reset)
     return ranked[:3]
 
