@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from xtalk.analysis import modes
-from xtalk.machine import case, model
+from xtalk.machine import case, coils, model
 
 #: Closed-form pole and shape of a small system: only rounding of a 2x2 or 6x6 eigenproblem.
 HAND_REL_TOL = 1e-9
@@ -32,7 +32,7 @@ def test_damping_ratio_of_a_single_dof(zeta):
 def _chain(m1: float, m2: float, k1: float, k2: float) -> model.Plant:
     """Ground -k1- mass 1 (x_t) -k2- mass 2 (z_t), undamped; coils present but decoupled (F = V = 0)."""
     base = case.load("basic")
-    electrical = model.Electrical(
+    electrical = coils.Electrical(
         states=("i_h", "i_v"),
         A=np.diag([-1e4, -2e4]),
         V=np.zeros((2, 2)),

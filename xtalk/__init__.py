@@ -38,6 +38,8 @@ imports only from its own layer or a lower one:
   - ``case``: load, inherit and validate case files; the case search path; ``Case.with_values``.
   - ``bearing``: Eq. (2) film load, stiffness, squeeze damping.
   - ``topology``: the machine description of a case (bodies, films, springs, drivers, sensors).
+  - ``fields``: reading one field of a machine part: expressions over keys with units, points, directions.
+  - ``coils``: the coil circuits and amplifiers of the drivers (Eq. 4-7).
   - ``model``: assembly, nonlinear right-hand side, linearisation.
   - ``batchmodel``: the linear models of many parameter points at once (batched assembly).
   - ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
@@ -123,7 +125,9 @@ _MODULES: dict[str, str] = {
     "convert": "machine.convert",
     "effects": "machine.effects",
     "model": "machine.model",
+    "coils": "machine.coils",
     "topology": "machine.topology",
+    "fields": "machine.fields",
     "validate": "machine.validate",
     "chunks": "io.chunks",
     "measurement": "io.measurement",

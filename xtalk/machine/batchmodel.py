@@ -14,7 +14,7 @@ its matrices in Python. Here the same physics runs once for the whole batch:
    model's own formulas over the batch axis: the film tangent stiffness
    (:func:`xtalk.machine.model.film_tangent`, Eq. 2 elementwise), ``K = sum_j k_j g_j^T g_j`` and C
    (:func:`xtalk.machine.model.row_sum`), the mass matrix's inverse, the coil circuits
-   (:func:`xtalk.machine.model.circuits`) and the state-space matrices with the sensor rows
+   (:func:`xtalk.machine.coils.circuits`) and the state-space matrices with the sensor rows
    (:func:`xtalk.machine.model.state_space`). Nothing of the physics is written twice.
 
 **Fallback.** Effects are arbitrary code (their ``overrides`` and ``apply`` hooks change the
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from . import bearing, model, topology
+from . import bearing, coils, model, topology
 from .case import Case
 
 __all__ = ["LinearBatch", "fallback_reason", "linearize_batch", "stack"]
@@ -320,7 +320,7 @@ def linearize_batch(base: Case, names: Sequence[str], values: np.ndarray) -> Lin
     k = model.row_sum(p["rows"], stiffness)
     c = model.row_sum(p["rows"], p["damping"])
     current = base.get("amplifier.mode") == "current"
-    electrical = model.circuits(p, current)
+    electrical = coils.circuits(p, current)
     quantities = tuple(plant.quantities.get(s, "acceleration") for s in plant.sensors)
     a, b, cm, d = model.state_space(
         np.linalg.inv(p["mass"]), k, c, electrical[:4], p["sensors"], quantities, p["force_factor"], p["rows"][:, film]

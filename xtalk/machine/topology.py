@@ -26,16 +26,13 @@ the back-EMF ``Gamma g v``; a sensor reads ``g q`` (or its first or second deriv
 
 from __future__ import annotations
 
-import ast
-import functools
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
-from . import bearing
+from . import bearing, fields
 from .case import Case
 
 __all__ = [
@@ -52,7 +49,6 @@ __all__ = [
     "Sensor",
     "Spring",
     "describe",
-    "expression_keys",
     "referenced_keys",
 ]
 
@@ -131,155 +127,6 @@ TARGETS = {
 }
 
 _ROTATION_UNITS = {"stiffness": ("N/m", "N*m/rad"), "damping": ("N*s/m", "N*m*s/rad")}
-
-
-# --- expressions -----------------------------------------------------------------------------------
-
-
-def _dotted(node: ast.AST) -> str | None:
-    if isinstance(node, ast.Name):
-        return node.id
-    if isinstance(node, ast.Attribute):
-        head = _dotted(node.value)
-        return None if head is None else f"{head}.{node.attr}"
-    return None
-
-
-def _parse(text: str, where: str) -> ast.AST:
-    try:
-        tree = _parsed(text.strip())
-    except SyntaxError:
-        raise InputError(
-            f"{where} = {text!r}: not an expression; expected parameter keys and numbers joined by + - * /, "
-            'e.g. "geometry.force_height + geometry.force_line_shift".'
-        ) from None
-    return tree.body
-
-
-@functools.lru_cache(maxsize=4096)
-def _parsed(text: str) -> ast.Expression:
-    # every model evaluation of a diagnosis or study reads the same few dozen expressions: parse once
-    return ast.parse(text, mode="eval")
-
-
-def expression_keys(text: str, where: str = "expression") -> list[str]:
-    """The parameter keys an expression refers to, in order.
-
-    Parameters
-    ----------
-    text : str
-        Expression, e.g. ``"table.mass + table.balance_mass"``.
-    where : str
-        Named in the error message.
-
-    Returns
-    -------
-    list of str
-        Dotted keys.
-    """
-    keys: list[str] = []
-
-    def walk(node: ast.AST) -> None:
-        name = _dotted(node)
-        if name is not None:
-            keys.append(name)
-        elif isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
-            walk(node.left)
-            walk(node.right)
-        elif isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
-            walk(node.operand)
-        elif not (isinstance(node, ast.Constant) and type(node.value) in (int, float)):
-            raise InputError(
-                f"{where} = {text!r}: only parameter keys, numbers and + - * / are allowed; "
-                'expected e.g. "table.mass + table.balance_mass".'
-            )
-
-    walk(_parse(text, where))
-    return keys
-
-
-def _evaluate(case: Case, text: object, where: str) -> tuple[float, str | None]:
-    """Value [SI] and unit of an expression (None for a plain number)."""
-    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
-        raise InputError(f"{where} = {text!r}: expected a number or an expression in quotes.")
-    if not isinstance(text, str):
-        return float(text), None
-    keys, code = _compiled(text, where)
-    values, units = [], []
-    for name in keys:
-        v = case.values.get(name)
-        if v is None or isinstance(v.si, str):
-            raise InputError(
-                f"{where} = {text!r}: {name} is not a numeric value of case {case.name}; expected a key "
-                f'stated as {name.rsplit(".", 1)[-1]} = {{value = ..., unit = "...", source = "..."}} in '
-                f"[{name.rsplit('.', 1)[0]}]."
-            )
-        values.append(float(v.si))
-        units.append(v.unit)
-    unit = _unit(text, tuple(units), where)
-    return float(eval(code, {"__builtins__": {}}, {f"_k{j}": x for j, x in enumerate(values)})), unit
-
-
-@functools.lru_cache(maxsize=4096)
-def _compiled(text: str, where: str) -> tuple[tuple[str, ...], object]:
-    """The keys of an expression and its code with the keys as variables ``_k0, _k1, ...``.
-
-    Compiled once per expression: a diagnosis or a study evaluates the same few dozen thousands of times.
-    """
-    keys = tuple(dict.fromkeys(expression_keys(text, where)))  # refuses what is not an expression
-
-    class _Rename(ast.NodeTransformer):
-        def visit_Attribute(self, node: ast.Attribute) -> ast.AST:
-            return ast.copy_location(ast.Name(f"_k{keys.index(_dotted(node))}", ast.Load()), node)
-
-        def visit_Name(self, node: ast.Name) -> ast.AST:
-            return ast.copy_location(ast.Name(f"_k{keys.index(node.id)}", ast.Load()), node)
-
-    tree = _Rename().visit(ast.parse(text.strip(), mode="eval"))
-    return keys, compile(ast.fix_missing_locations(tree), "<machine expression>", "eval")
-
-
-@functools.lru_cache(maxsize=4096)
-def _unit(text: str, units: tuple[str, ...], where: str) -> str | None:
-    """The unit of an expression whose keys have these units, or an error for terms that do not agree."""
-    keys, _ = _compiled(text, where)
-    of = dict(zip(keys, units, strict=True))
-
-    def walk(node: ast.AST) -> tuple[float | None, str | None]:  # (value of a plain number, unit)
-        name = _dotted(node)
-        if name is not None:
-            return None, of[name]
-        if isinstance(node, ast.Constant):
-            return float(node.value), None
-        if isinstance(node, ast.UnaryOp):
-            v, u = walk(node.operand)
-            return (None if v is None else -v), u
-        assert isinstance(node, ast.BinOp)  # expression_keys admitted nothing else
-        (a, ua), (b, ub) = walk(node.left), walk(node.right)
-        number = None
-        if a is not None and b is not None:  # two plain numbers: still a plain number
-            number = {ast.Add: a + b, ast.Sub: a - b, ast.Mult: a * b}.get(type(node.op))
-            if number is None:
-                number = a / b if b else None
-        if isinstance(node.op, (ast.Add, ast.Sub)):
-            if ua != ub and not (ua is None and a == 0) and not (ub is None and b == 0):
-                raise InputError(
-                    f"{where} = {text!r}: adds [{ua or 'number'}] and [{ub or 'number'}]; expected terms of one unit "
-                    "(a plain number has no unit or source: make it a parameter key)."
-                )
-            return number, ua or ub
-        if isinstance(node.op, ast.Mult):
-            if ua is not None and ub is not None:
-                raise InputError(
-                    f"{where} = {text!r}: multiplies two keys; expected a key times a number (state a product as "
-                    "its own parameter with unit and source)."
-                )
-            return number, ua or ub
-        if ub is not None:
-            raise InputError(f"{where} = {text!r}: divides by a key; expected division by a number only.")
-        return number, ua
-
-    return walk(_parse(text, where))[1]
 
 
 # --- parts -----------------------------------------------------------------------------------------
@@ -642,11 +489,11 @@ def referenced_keys(machine: Mapping) -> set[str]:
     """
     keys: set[str] = set()
     files = machine.get("files") or {}
-    for kind, fields in FIELDS.items():
+    for kind, spec in FIELDS.items():
         for name, part in (machine.get(kind) or {}).items():
             if not isinstance(part, Mapping):
                 continue
-            for field, (form, _, _, default) in fields.items():
+            for field, (form, _, _, default) in spec.items():
                 value = part.get(field, default)
                 items = value if form in ("point", "inertia") and isinstance(value, (list, tuple)) else [value]
                 for item in items:
@@ -655,7 +502,7 @@ def referenced_keys(machine: Mapping) -> set[str]:
                             where = f"machine.{kind}.{name}.{field}"
                             if f"{kind}.{name}" in files:
                                 where = f"{files[f'{kind}.{name}']}: {where}"
-                            keys.update(expression_keys(sub, where))
+                            keys.update(fields.expression_keys(sub, where))
     if isinstance((machine.get("targets") or {}).get("half_length"), str):
         keys.add(machine["targets"]["half_length"])
     for part in (machine.get("drivers") or {}).values():  # the key that places a driver's force line
@@ -664,130 +511,21 @@ def referenced_keys(machine: Mapping) -> set[str]:
     return keys
 
 
-#: The range check of each field kind (what ``check`` in :data:`FIELDS` means).
-_RANGE = {
-    "positive": lambda v: v > 0,
-    "nonnegative": lambda v: v >= 0,
-    "h0": lambda v: 1e-6 <= v <= 1e-3,
-    "any": lambda v: True,
-}
-
-
-def _scalar(case: Case, text: object, where: str, unit: str | tuple[str, ...], check: str) -> float:
-    value, got = _evaluate(case, text, where)
-    units = (unit,) if isinstance(unit, str) else unit
-    if got is None and value != 0:
-        raise InputError(
-            f"{where} = {text!r}: a plain number has no unit or source; expected a parameter key in "
-            f"[{' or '.join(units)}] (state the value once as key = {{value, unit, source}})."
-        )
-    if got is not None and got not in units:
-        raise InputError(f"{where} = {text!r} is in [{got}]; expected [{' or '.join(units)}].")
-    if not _RANGE[check](value) or not math.isfinite(value):
-        expected = {
-            "positive": "a positive value",
-            "nonnegative": "a value >= 0",
-            "h0": "1 um to 1 mm (where the film model means anything)",
-            "any": "a finite value",
-        }[check]
-        origin = ""
-        if isinstance(text, str):  # say where the keys' values come from (a file, --set)
-            keys = _compiled(text, where)[0]
-            origin = " (" + ", ".join(f"{k} = {case.values[k].given} from {case.values[k].file}" for k in keys) + ")"
-        raise InputError(f"{where} = {text!r} gives {value:g} {units[0]}{origin}; expected {expected}.")
-    return value
-
-
-def _point(case: Case, raw: object, where: str) -> np.ndarray:
-    if not isinstance(raw, (list, tuple)) or len(raw) != 3:
-        raise InputError(f'{where} = {raw!r}: expected three coordinates [x, y, z], e.g. [0, 0, "table.top_height"].')
-    return np.array([_scalar(case, v, f"{where}[{k}]", "m", "any") for k, v in enumerate(raw)])
-
-
-def _vector(raw: object, where: str, space: str) -> np.ndarray:
-    if isinstance(raw, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
-        return _unit_vector(tuple(raw), where, space)  # a tuple: the cache needs a hashable key
-    raise InputError(f"{where} = {raw!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
-
-
-@functools.lru_cache(maxsize=4096)
-def _unit_vector(raw: object, where: str, space: str) -> np.ndarray:
-    ok = isinstance(raw, (list, tuple)) and len(raw) == 3
-    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw)  # type: ignore[union-attr]
-    v = np.array(raw, dtype=float) if ok else np.zeros(3)
-    if not ok or not np.all(np.isfinite(v)) or not np.any(v):
-        raise InputError(f"{where} = {list(raw)!r}: expected a direction of three numbers [x, y, z], e.g. [1, 0, 0].")
-    if space == "planar" and v[1] != 0 and "rotation" not in where:
-        raise InputError(f"{where} = {list(raw)!r}: a planar machine moves in the x-z plane; expected y = 0.")
-    unit = v / np.linalg.norm(v)
-    unit.flags.writeable = False  # shared by every machine read from the same text
-    return unit
-
-
-def _inertia(case: Case, raw: object, where: str, space: str) -> np.ndarray:
-    if space == "planar":
-        return np.array([[_scalar(case, raw, where, "kg*m^2", "positive")]])
-    if isinstance(raw, (list, tuple)) and len(raw) == 3 and all(not isinstance(r, (list, tuple)) for r in raw):
-        return np.diag([_scalar(case, r, f"{where}[{k}]", "kg*m^2", "positive") for k, r in enumerate(raw)])
-    if (
-        isinstance(raw, (list, tuple))
-        and len(raw) == 3
-        and all(isinstance(r, (list, tuple)) and len(r) == 3 for r in raw)
-    ):
-        m = np.array(
-            [
-                [_scalar(case, v, f"{where}[{i}][{j}]", "kg*m^2", "any") for j, v in enumerate(r)]
-                for i, r in enumerate(raw)
-            ]
-        )  # type: ignore[arg-type]
-        if not np.allclose(m, m.T, rtol=1e-12, atol=0) or np.any(np.linalg.eigvalsh(m) <= 0):
-            raise InputError(f"{where}: the inertia tensor must be symmetric and positive definite.")
-        return m
-    raise InputError(
-        f"{where} = {raw!r}: a spatial body needs its inertia about the mass centre as three principal "
-        'values ["table.ixx", "table.iyy", "table.izz"] or a 3 x 3 list of lists.'
-    )
-
-
-def _name(raw: object, where: str, known: Mapping | tuple | set | None = None, what: str = "") -> str:
-    if not isinstance(raw, str) or not raw:
-        raise InputError(f"{where} = {raw!r}: expected a name in quotes.")
-    if known is not None and raw not in known:
-        raise InputError(f"{where} = {raw!r}: no such {what}; expected one of {sorted(known)}.")
-    return raw
-
-
-def _key(case: Case, raw: object, where: str) -> str:
-    """A field that names one parameter key of length unit (a driver's force line)."""
-    if not isinstance(raw, str) or raw not in case.values or case.values[raw].unit != "m":
-        raise InputError(
-            f'{where} = {raw!r}: expected the name of a length key of the case, e.g. "geometry.force_height".'
-        )
-    return raw
-
-
-def _between(raw: object, where: str, bodies: Mapping) -> tuple[str, str]:
-    names = {*bodies, GROUND}
-    if not isinstance(raw, (list, tuple)) or len(raw) != 2 or raw[0] == raw[1]:
-        raise InputError(
-            f'{where} = {raw!r}: expected two different bodies, e.g. ["table", "x_armature"] or ["z_armature", "ground"].'
-        )
-    return (_name(raw[0], where, names, "body"), _name(raw[1], where, names, "body"))
-
-
 def _body(case: Case, name: str, raw: dict, where: str, space: str) -> Body:
     coords = raw["coordinates"]
     if not isinstance(coords, (list, tuple)) or not all(isinstance(c, str) and c.isidentifier() for c in coords):
         raise InputError(f'{where}.coordinates = {coords!r}: expected a list of names, e.g. ["x_t", "z_t", "theta_t"].')
-    mass = _scalar(case, raw["mass"], f"{where}.mass", "kg", "positive")
-    centre = _point(case, raw["centre"], f"{where}.centre")
+    mass = fields.scalar(case, raw["mass"], f"{where}.mass", "kg", "positive")
+    centre = fields.point(case, raw["centre"], f"{where}.centre")
     free_n = 3 if space == "planar" else 6
     if len(coords) == 1:
         if raw["axis"] == "":
             raise InputError(
                 f"{where}: a guided body (one coordinate) needs axis = [x, y, z], its direction of travel."
             )
-        return Body(name, mass, np.zeros((0, 0)), centre, tuple(coords), _vector(raw["axis"], f"{where}.axis", space))
+        return Body(
+            name, mass, np.zeros((0, 0)), centre, tuple(coords), fields.vector(raw["axis"], f"{where}.axis", space)
+        )
     if len(coords) != free_n:
         raise InputError(
             f"{where}.coordinates = {coords!r}: expected one name (a guided body) or {free_n} "
@@ -797,11 +535,16 @@ def _body(case: Case, name: str, raw: dict, where: str, space: str) -> Body:
         raise InputError(f"{where}.axis: only a guided body (one coordinate) has an axis.")
     if raw["inertia"] == "":
         raise InputError(f"{where}: a free body needs inertia = ... about its mass centre [kg*m^2].")
-    return Body(name, mass, _inertia(case, raw["inertia"], f"{where}.inertia", space), centre, tuple(coords), None)
+    return Body(
+        name, mass, fields.inertia(case, raw["inertia"], f"{where}.inertia", space), centre, tuple(coords), None
+    )
 
 
 def _pad(case: Case, name: str, raw: dict, where: str) -> PadType:
-    v = {f: _scalar(case, raw[f], f"{where}.{f}", FIELDS["pads"][f][1], FIELDS["pads"][f][2]) for f in FIELDS["pads"]}
+    v = {
+        f: fields.scalar(case, raw[f], f"{where}.{f}", FIELDS["pads"][f][1], FIELDS["pads"][f][2])
+        for f in FIELDS["pads"]
+    }
     if v["inner_radius"] >= v["outer_radius"]:
         raise InputError(
             f"{where}: inner_radius ({v['inner_radius']:g} m) must be smaller than outer_radius "
@@ -864,53 +607,53 @@ def describe(case: Case) -> Machine:
         films.append(
             Film(
                 n,
-                _between(r["between"], f"{w}.between", bodies),
-                _point(case, r["at"], f"{w}.at"),
-                _vector(r["normal"], f"{w}.normal", space),
-                _name(r["pad"], f"{w}.pad", pads, "pad type"),
-                _name(r["group"], f"{w}.group") if r["group"] else n,
+                fields.between(r["between"], f"{w}.between", {*bodies, GROUND}),
+                fields.point(case, r["at"], f"{w}.at"),
+                fields.vector(r["normal"], f"{w}.normal", space),
+                fields.name(r["pad"], f"{w}.pad", pads, "pad type"),
+                fields.name(r["group"], f"{w}.group") if r["group"] else n,
             )
         )
     springs = []
     for n, r in f["springs"].items():
         w = at("springs", n)
-        pair = _between(r["between"], f"{w}.between", bodies)
+        pair = fields.between(r["between"], f"{w}.between", {*bodies, GROUND})
         if (r["direction"] == "") == (r["rotation"] == ""):
             raise InputError(
                 f"{w}: expected either direction = [x, y, z] (a translational spring) or rotation = [x, y, z] (a rotational one)."
             )
         rot = r["rotation"] != ""
         if rot and space == "planar":
-            axis = _vector(r["rotation"], f"{w}.rotation", space)
+            axis = fields.vector(r["rotation"], f"{w}.rotation", space)
             if abs(axis[1]) != 1.0:
                 raise InputError(
                     f"{w}.rotation = {r['rotation']!r}: a planar machine rotates about y; expected [0, 1, 0]."
                 )
         first = pair[0] if pair[0] != GROUND else pair[1]
-        point = bodies[first].centre if r["at"] == "" else _point(case, r["at"], f"{w}.at")
+        point = bodies[first].centre if r["at"] == "" else fields.point(case, r["at"], f"{w}.at")
         units = {k: u[1 if rot else 0] for k, u in _ROTATION_UNITS.items()}
         springs.append(
             Spring(
                 n,
                 pair,
                 point,
-                None if rot else _vector(r["direction"], f"{w}.direction", space),
-                _vector(r["rotation"], f"{w}.rotation", space) if rot else None,
-                _scalar(case, r["stiffness"], f"{w}.stiffness", units["stiffness"], "nonnegative"),
-                _scalar(case, r["damping"], f"{w}.damping", units["damping"], "nonnegative"),
+                None if rot else fields.vector(r["direction"], f"{w}.direction", space),
+                fields.vector(r["rotation"], f"{w}.rotation", space) if rot else None,
+                fields.scalar(case, r["stiffness"], f"{w}.stiffness", units["stiffness"], "nonnegative"),
+                fields.scalar(case, r["damping"], f"{w}.damping", units["damping"], "nonnegative"),
             )
         )
     sensors = []
     for n, r in f["sensors"].items():
         w = at("sensors", n)
-        body = _name(r["body"], f"{w}.body", bodies, "body")
+        body = fields.name(r["body"], f"{w}.body", bodies, "body")
         sensors.append(
             Sensor(
                 n,
                 body,
-                _point(case, r["at"], f"{w}.at"),
-                _vector(r["direction"], f"{w}.direction", space),
-                _name(r["quantity"], f"{w}.quantity", QUANTITIES, "quantity"),
+                fields.point(case, r["at"], f"{w}.at"),
+                fields.vector(r["direction"], f"{w}.direction", space),
+                fields.name(r["quantity"], f"{w}.quantity", QUANTITIES, "quantity"),
             )
         )
     drivers = []
@@ -920,19 +663,21 @@ def describe(case: Case) -> Machine:
             raise InputError(
                 f"{w}: a driver is named after its input signal; expected e_<axis>, e.g. [machine.drivers.e_x]."
             )
-        body = _name(r["body"], f"{w}.body", bodies, "body")
+        body = fields.name(r["body"], f"{w}.body", bodies, "body")
         num = {
-            k: _scalar(case, r[k], f"{w}.{k}", FIELDS["drivers"][k][1], "positive")
+            k: fields.scalar(case, r[k], f"{w}.{k}", FIELDS["drivers"][k][1], "positive")
             for k in ("force_factor", "inductance", "resistance", "gain", "transconductance")
         }
         drivers.append(
             Driver(
                 n,
                 body,
-                bodies[body].centre if r["at"] == "" else _point(case, r["at"], f"{w}.at"),
-                _vector(r["direction"], f"{w}.direction", space),
-                sensor=_name(r["sensor"], f"{w}.sensor", {s.output for s in sensors}, "sensor") if r["sensor"] else "",
-                force_line=_key(case, r["force_line"], f"{w}.force_line") if r["force_line"] else "",
+                bodies[body].centre if r["at"] == "" else fields.point(case, r["at"], f"{w}.at"),
+                fields.vector(r["direction"], f"{w}.direction", space),
+                sensor=fields.name(r["sensor"], f"{w}.sensor", {s.output for s in sensors}, "sensor")
+                if r["sensor"]
+                else "",
+                force_line=fields.key(case, r["force_line"], f"{w}.force_line") if r["force_line"] else "",
                 **num,
             )
         )
