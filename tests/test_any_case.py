@@ -424,12 +424,11 @@ def test_report_of_the_three_axis_case(capsys, tmp_path):
     data = run_json(capsys, "report", "--case", THREE, "--out", str(tmp_path))
     assert (tmp_path / "index.html").stat().st_size > 50_000 and (tmp_path / "report.pdf").stat().st_size > 50_000
     sections = {s["title"]: s for s in data["sections"]}
-    assert sections["Nonlinear validity envelope"] == {
-        "title": "Nonlinear validity envelope",
-        "available": False,
-        "needs": "",
-    }
+    assert sections["Nonlinear validity envelope"]["available"]
     summary = data["summary"]
+    # the nonlinear check ran under e_x: a verdict on the linearisation at the drive level
+    line = summary["linear model at the drive level e_d = 0.02 V"]
+    assert line.startswith(("valid", "marginal", "NOT valid")), line
     bode = run_json(capsys, "bode", "--case", THREE, "--no-plots")
     x = bode["crosstalk_matrix"]
     assert summary["a_x_center peak, e_x drive"] == f"{x['value'][0][0]:.4g} m/s^2 at {x['freq_hz'][0][0]:.2f} Hz"

@@ -6,8 +6,9 @@ every table is per drive and sensor of the case's machine (the ``channels``, ``r
 ``crosstalk_matrix`` of :mod:`xtalk.output.summary`), the figures are those of any machine
 (:mod:`xtalk.output.caseplots`), and what applies only to the paper's table (its Fig. 10/12/14
 plot, the deformed-shape drawing, the paper's force and pitch stiffness) is left out. The
-nonlinear check (:func:`xtalk.analysis.timedomain.check`) is run for the paper's layout only in
-this version: for another case the section says so (:data:`VALIDITY_SKIPPED`).
+nonlinear validity section is the paper report's own (:func:`xtalk.output.sections.validity_section`):
+:func:`xtalk.analysis.timedomain.check` under the case's first drive, at a coarse grid and every
+sensor's peak with its flanks.
 """
 
 from __future__ import annotations
@@ -21,22 +22,17 @@ from .document import Section, Table, Text, _g, figure
 from .sections import (
     Inputs,
     _bands,
+    _linearisation_text,
     _measured_diagnosis,
+    _validity,
     _verdict_line,
     case_section,
     diagnosis_section,
     parameters_section,
+    validity_section,
 )
 
-__all__ = ["ANY_CASE_SECTIONS", "VALIDITY_SKIPPED", "matrix_rows"]
-
-#: Why the nonlinear validity section is left out of the report of a case that is not the paper's table.
-VALIDITY_SKIPPED = (
-    "The nonlinear check (xtalk check) is run by the report for the paper's two-axis layout only in "
-    "this version; this case's linearisation about h0 is not checked here."
-)
-
-VALIDITY_TITLE = "Nonlinear validity envelope"
+__all__ = ["ANY_CASE_SECTIONS", "matrix_rows"]
 
 
 def _bode(inp: Inputs) -> tuple[dict, dict]:
@@ -112,7 +108,7 @@ def summary_section(inp: Inputs) -> Section:
             ", ".join(f"{m['freq_hz']:.1f} Hz {m['dominant']}" for m in in_band) or "none",
         )
     )
-    rows.append((f"linear model at the drive level e_d = {bode['drive_V']:g} V", "not checked: " + VALIDITY_SKIPPED))
+    rows.append((f"linear model at the drive level e_d = {bode['drive_V']:g} V", _linearisation_text(_validity(inp))))
     if inp.measured is None:
         rows.append(("diagnosis", "no measurement given: run with --measured FILE"))
     else:
@@ -237,11 +233,6 @@ def modes_section(inp: Inputs) -> Section:
             figure(caseplots.participation_figure(band, c.heading), "Energy share of each motion in each mode"),
         ),
     )
-
-
-def validity_section(inp: Inputs) -> Section:
-    """The nonlinear check is left out for a case that is not the paper's layout, with the reason."""
-    return Section(VALIDITY_TITLE, (Text(VALIDITY_SKIPPED, unavailable=True),), available=False)
 
 
 #: The sections of the report of a case that is not the paper's two-axis table, in order.

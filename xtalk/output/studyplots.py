@@ -165,7 +165,8 @@ def check_envelope_figure(result: Check, ax: Any = None) -> Figure:
     ax.set_ylabel(f"drive level [× e_d = {result.e_d:g} V]")
     ax.set_title(f"Validity envelope of the linear model\n{result.title}", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # nothing to label when the linearisation holds everywhere
+        ax.legend(fontsize=8)
     return _finish(fig, new)
 
 
