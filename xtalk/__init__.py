@@ -21,7 +21,7 @@ Entry points (imported on first use, so ``import xtalk`` stays fast):
 ==============================  ============================================================
 
 ``model`` is a :class:`~xtalk.case.Case`, an assembled :class:`~xtalk.model.Plant`, a
-:class:`~xtalk.model.Linear` or a ``control.StateSpace`` wherever a linear model is enough
+:class:`~xtalk.machine.linear.Linear` or a ``control.StateSpace`` wherever a linear model is enough
 (:mod:`xtalk.convert`); anything else is a ``TypeError`` naming the accepted types.
 
 Why ``mode_table``, ``run_diagnosis`` and ``run_sweep`` rather than ``modes``, ``diagnose`` and
@@ -40,6 +40,7 @@ imports only from its own layer or a lower one:
   - ``topology``: the machine description of a case (bodies, films, springs, drivers, sensors).
   - ``fields``: reading one field of a machine part: expressions over keys with units, points, directions.
   - ``coils``: the coil circuits and amplifiers of the drivers (Eq. 4-7).
+  - ``linear``: the linear state-space type and the formula that builds it (one model or a batch).
   - ``model``: assembly, nonlinear right-hand side, linearisation.
   - ``batchmodel``: the linear models of many parameter points at once (batched assembly).
   - ``convert``: standard types in and out (Case / Plant / Linear / ``control.StateSpace``).
@@ -126,6 +127,7 @@ _MODULES: dict[str, str] = {
     "effects": "machine.effects",
     "model": "machine.model",
     "coils": "machine.coils",
+    "linear": "machine.linear",
     "topology": "machine.topology",
     "fields": "machine.fields",
     "validate": "machine.validate",

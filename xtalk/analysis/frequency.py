@@ -327,7 +327,7 @@ def cross_sensors(lin: Linear, input_name: str) -> tuple[str, ...]:
     A sensor along the own-axis sensor's direction at another point (a second vertical
     accelerometer under the vertical drive) sees the same axis: its ratio is that axis'
     non-uniformity, not cross-talk, so it is left out when the model knows its sensors'
-    directions (:attr:`xtalk.machine.model.Linear.directions`).
+    directions (:attr:`xtalk.machine.linear.Linear.directions`).
 
     Parameters
     ----------

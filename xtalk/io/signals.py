@@ -106,7 +106,7 @@ class Signals:
 
     @classmethod
     def of(cls, lin: Any, name: str = "the model", machine: Any = None) -> Signals:
-        """The signals of a linear model (``xtalk.machine.model.Linear``).
+        """The signals of a linear model (``xtalk.machine.linear.Linear``).
 
         Parameters
         ----------

@@ -13,9 +13,9 @@ its matrices in Python. Here the same physics runs once for the whole batch:
 2. **Physics, batched.** From the primitives the nonlinear quantities are computed with the
    model's own formulas over the batch axis: the film tangent stiffness
    (:func:`xtalk.machine.model.film_tangent`, Eq. 2 elementwise), ``K = sum_j k_j g_j^T g_j`` and C
-   (:func:`xtalk.machine.model.row_sum`), the mass matrix's inverse, the coil circuits
+   (:func:`xtalk.machine.linear.row_sum`), the mass matrix's inverse, the coil circuits
    (:func:`xtalk.machine.coils.circuits`) and the state-space matrices with the sensor rows
-   (:func:`xtalk.machine.model.state_space`). Nothing of the physics is written twice.
+   (:func:`xtalk.machine.linear.state_space`). Nothing of the physics is written twice.
 
 **Fallback.** Effects are arbitrary code (their ``overrides`` and ``apply`` hooks change the
 machine, some non-affinely), and a gravity preload needs a Newton equilibrium per point. A
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from . import bearing, coils, model, topology
+from . import bearing, coils, linear, model, topology
 from .case import Case
 
 __all__ = ["LinearBatch", "fallback_reason", "linearize_batch", "stack"]
@@ -53,7 +53,7 @@ class LinearBatch:
     output_units : tuple of str
         Unit of each output.
     state_units, sensors, axes, directions : tuple
-        As in :class:`xtalk.machine.model.Linear`.
+        As in :class:`xtalk.machine.linear.Linear`.
     fallback : str
         Empty when the batch was assembled with array operations; otherwise why it was built
         point by point (an active effect, an ``effects.*`` key varied).
@@ -99,8 +99,8 @@ class LinearBatch:
         """
         return self.inputs.index(name)
 
-    def model(self, p: int) -> model.Linear:
-        """The model of point p as a :class:`xtalk.machine.model.Linear`.
+    def model(self, p: int) -> linear.Linear:
+        """The model of point p as a :class:`xtalk.machine.linear.Linear`.
 
         Parameters
         ----------
@@ -108,7 +108,7 @@ class LinearBatch:
             Point index.
 
         """
-        return model.Linear(self.A[p], self.B[p], self.C[p], self.D[p], *self._signals)
+        return linear.Linear(self.A[p], self.B[p], self.C[p], self.D[p], *self._signals)
 
     @property
     def _signals(self) -> tuple:
@@ -132,7 +132,7 @@ class LinearBatch:
         )  # fmt: skip
 
 
-def stack(lins: Sequence[model.Linear], drive: np.ndarray | None = None, fallback: str = "") -> LinearBatch:
+def stack(lins: Sequence[linear.Linear], drive: np.ndarray | None = None, fallback: str = "") -> LinearBatch:
     """Stack single models of one structure into a batch.
 
     Parameters
@@ -317,16 +317,16 @@ def linearize_batch(base: Case, names: Sequence[str], values: np.ndarray) -> Lin
     k_film, _ = model.film_tangent(pad, h0, np.zeros_like(h0))
     stiffness = p["stiffness"].copy()
     stiffness[:, film] = k_film
-    k = model.row_sum(p["rows"], stiffness)
-    c = model.row_sum(p["rows"], p["damping"])
+    k = linear.row_sum(p["rows"], stiffness)
+    c = linear.row_sum(p["rows"], p["damping"])
     current = base.get("amplifier.mode") == "current"
     electrical = coils.circuits(p, current)
     quantities = tuple(plant.quantities.get(s, "acceleration") for s in plant.sensors)
-    a, b, cm, d = model.state_space(
+    a, b, cm, d = linear.state_space(
         np.linalg.inv(p["mass"]), k, c, electrical[:4], p["sensors"], quantities, p["force_factor"], p["rows"][:, film]
     )
     films = tuple(f.name for f in plant.films)
     j = names.index("drive.level") if "drive.level" in names else None
     drive = values[:, j].copy() if j is not None else np.full(values.shape[0], float(base["drive.level"]))
-    outputs, units = model.output_signals(dict(zip(plant.sensors, quantities, strict=True)), plant.inputs, films)
+    outputs, units = linear.output_signals(dict(zip(plant.sensors, quantities, strict=True)), plant.inputs, films)
     return LinearBatch(a, b, cm, d, drive, plant.states, plant.inputs, outputs, units, *model.signals(plant))
