@@ -8,6 +8,7 @@ test_report.py and test_regression.py.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,116 +29,8 @@ CSV_REL = 1e-15
 THREE = "three_axis"
 SYMMETRIC = ["--set", "geometry.x_force_height=0", "--set", "geometry.y_force_height=0"]
 
-#: A planar one-axis slip table that is not the paper's: one free body (x, z, pitch) on two side-film
-#: pairs to a guided slider, a vertical support spring, one driver and two sensors.
-ONE_AXIS = """
-title = "One-axis slip table (test): a planar table on two side-film pairs, driven along x"
-
-[table]
-mass = { value = 40.0, unit = "kg", source = "test value" }
-pitch_inertia = { value = 0.9, unit = "kg*m^2", source = "test value" }
-top_height = { value = 0.05, unit = "m", source = "test value" }
-half_length = { value = 0.3, unit = "m", source = "test value" }
-support_stiffness = { value = 2.0e6, unit = "N/m", source = "test value" }
-support_damping = { value = 800.0, unit = "N*s/m", source = "test value" }
-
-[slider]
-mass = { value = 20.0, unit = "kg", source = "test value" }
-suspension_stiffness = { value = 1.0e5, unit = "N/m", source = "test value" }
-suspension_damping = { value = 300.0, unit = "N*s/m", source = "test value" }
-
-[bearing]
-h0 = { value = 40.0, unit = "um", source = "test value" }
-supply_pressure = { value = 3.0, unit = "MPa", source = "test value" }
-outer_radius = { value = 25.0, unit = "mm", source = "test value" }
-inner_radius = { value = 12.5, unit = "mm", source = "test value" }
-capillary_radius = { value = 0.19, unit = "mm", source = "test value" }
-capillary_length = { value = 20.0, unit = "mm", source = "test value" }
-damping = { value = 2500.0, unit = "N*s/m", source = "test value" }
-
-[geometry]
-drive_height = { value = 6.0, unit = "mm", source = "test value: force line above the mass centre" }
-pad_half_span = { value = 50.0, unit = "mm", source = "test value" }
-
-[coil]
-force_factor = { value = 100.0, unit = "T*m", source = "test value" }
-inductance = { value = 1.0, unit = "mH", source = "test value" }
-resistance = { value = 0.2, unit = "ohm", source = "test value" }
-
-[amplifier]
-mode = { value = "voltage", source = "test value" }
-gain = { value = 25.0, unit = "V/V", source = "test value" }
-
-[drive]
-level = { value = 0.02, unit = "V", source = "test value" }
-
-[machine]
-space = "planar"
-
-[machine.bodies.table]
-mass = "table.mass"
-inertia = "table.pitch_inertia"
-coordinates = ["x_s", "z_s", "pitch_s"]
-
-[machine.bodies.slider]
-mass = "slider.mass"
-coordinates = ["x_d"]
-axis = [1, 0, 0]
-
-[machine.pads.pad]
-supply_pressure = "bearing.supply_pressure"
-outer_radius = "bearing.outer_radius"
-inner_radius = "bearing.inner_radius"
-capillary_radius = "bearing.capillary_radius"
-capillary_length = "bearing.capillary_length"
-h0 = "bearing.h0"
-damping = "bearing.damping"
-
-[machine.films.upper]
-between = ["table", "slider"]
-at = [0, 0, "geometry.drive_height + geometry.pad_half_span"]
-normal = [1, 0, 0]
-pad = "pad"
-group = "side"
-
-[machine.films.lower]
-between = ["table", "slider"]
-at = [0, 0, "geometry.drive_height - geometry.pad_half_span"]
-normal = [1, 0, 0]
-pad = "pad"
-group = "side"
-
-[machine.springs.support]
-between = ["table", "ground"]
-direction = [0, 0, 1]
-stiffness = "table.support_stiffness"
-damping = "table.support_damping"
-
-[machine.springs.suspension]
-between = ["slider", "ground"]
-direction = [1, 0, 0]
-stiffness = "slider.suspension_stiffness"
-damping = "slider.suspension_damping"
-
-[machine.drivers.e_drive]
-body = "slider"
-direction = [1, 0, 0]
-force_factor = "coil.force_factor"
-inductance = "coil.inductance"
-resistance = "coil.resistance"
-sensor = "a_top"
-force_line = "geometry.drive_height"
-
-[machine.sensors.a_top]
-body = "table"
-at = [0, 0, "table.top_height"]
-direction = [1, 0, 0]
-
-[machine.sensors.a_corner]
-body = "table"
-at = ["table.half_length", 0, "table.top_height"]
-direction = [0, 0, 1]
-"""
+#: A planar one-axis slip table that is not the paper's (shared with tests/test_any_case_studies.py).
+ONE_AXIS = Path(__file__).parent / "data" / "one_axis.toml"
 
 
 def run(capsys, *argv):
@@ -155,7 +48,7 @@ def run_json(capsys, *argv):
 @pytest.fixture(scope="module")
 def one_axis(tmp_path_factory):
     path = tmp_path_factory.mktemp("user") / "one_axis.toml"
-    path.write_text(ONE_AXIS, encoding="utf-8")
+    path.write_text(ONE_AXIS.read_text(encoding="utf-8"), encoding="utf-8")
     return path
 
 

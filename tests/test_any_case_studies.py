@@ -4,7 +4,7 @@ the shipped three-axis table and a small planar one-axis table written here (not
 from __future__ import annotations
 
 import json
-import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,106 +31,8 @@ MASS_REL_TOL = 1e-3
 #: random error ~ sqrt((1 - gamma^2) / (2 n gamma^2)) ~ 1-3 % where coherence is 0.95-0.99) [1].
 H1_MEDIAN_REL_TOL = 0.03
 
-ONE_AXIS = """
-title = "One-axis table on two film pairs (test case)"
-
-[slider]
-mass = { value = 40.0, unit = "kg", source = "assumed: test case" }
-inertia = { value = 0.8, unit = "kg*m^2", source = "assumed: test case" }
-pad_span = { value = 80.0, unit = "mm", source = "assumed: test case" }
-force_height = { value = 5.0, unit = "mm", source = "assumed: test case" }
-top = { value = 0.05, unit = "m", source = "assumed: test case" }
-armature_mass = { value = 20.0, unit = "kg", source = "assumed: test case" }
-suspension = { value = 1.0e5, unit = "N/m", source = "assumed: test case" }
-suspension_damping = { value = 300.0, unit = "N*s/m", source = "assumed: test case" }
-mount = { value = 2.0e6, unit = "N/m", source = "assumed: test case" }
-mount_damping = { value = 2000.0, unit = "N*s/m", source = "assumed: test case" }
-
-[bearing]
-h0 = { value = 45.0, unit = "um", source = "assumed: test case" }
-supply_pressure = { value = 3.0, unit = "MPa", source = "assumed: test case" }
-outer_radius = { value = 25.0, unit = "mm", source = "assumed: test case" }
-inner_radius = { value = 12.5, unit = "mm", source = "assumed: test case" }
-capillary_radius = { value = 0.186442, unit = "mm", source = "assumed: test case" }
-capillary_length = { value = 20.0, unit = "mm", source = "assumed: test case" }
-damping = { value = 2589.32, unit = "N*s/m", source = "assumed: test case" }
-
-[coil]
-force_factor = { value = 120.0, unit = "T*m", source = "assumed: test case" }
-inductance = { value = 1.0, unit = "mH", source = "assumed: test case" }
-resistance = { value = 0.15, unit = "ohm", source = "assumed: test case" }
-
-[amplifier]
-mode = { value = "voltage", source = "assumed: test case" }
-gain = { value = 28.0, unit = "V/V", source = "assumed: test case" }
-
-[drive]
-level = { value = 0.02, unit = "V", source = "assumed: test case" }
-
-[analysis]
-fmax = { value = 400.0, unit = "Hz", source = "assumed: test case" }
-
-[machine]
-space = "planar"
-
-[machine.bodies.slider]
-mass = "slider.mass"
-inertia = "slider.inertia"
-coordinates = ["x_s", "z_s", "th_s"]
-
-[machine.bodies.armature]
-mass = "slider.armature_mass"
-coordinates = ["x_a"]
-axis = [1, 0, 0]
-
-[machine.pads.pad]
-supply_pressure = "bearing.supply_pressure"
-outer_radius = "bearing.outer_radius"
-inner_radius = "bearing.inner_radius"
-capillary_radius = "bearing.capillary_radius"
-capillary_length = "bearing.capillary_length"
-h0 = "bearing.h0"
-damping = "bearing.damping"
-
-[machine.films.upper]
-between = ["slider", "armature"]
-at = [0, 0, "slider.force_height + slider.pad_span"]
-normal = [1, 0, 0]
-pad = "pad"
-group = "side"
-
-[machine.films.lower]
-between = ["slider", "armature"]
-at = [0, 0, "slider.force_height - slider.pad_span"]
-normal = [1, 0, 0]
-pad = "pad"
-group = "side"
-
-[machine.springs.suspension]
-between = ["armature", "ground"]
-direction = [1, 0, 0]
-stiffness = "slider.suspension"
-damping = "slider.suspension_damping"
-
-[machine.springs.mount]
-between = ["slider", "ground"]
-direction = [0, 0, 1]
-stiffness = "slider.mount"
-damping = "slider.mount_damping"
-
-[machine.drivers.e_a]
-body = "armature"
-direction = [1, 0, 0]
-force_factor = "coil.force_factor"
-inductance = "coil.inductance"
-resistance = "coil.resistance"
-sensor = "a_top"
-
-[machine.sensors.a_top]
-body = "slider"
-at = [0, 0, "slider.top"]
-direction = [1, 0, 0]
-"""
+#: The planar one-axis slip table of tests/test_any_case.py (not the paper's layout).
+ONE_AXIS = Path(__file__).parent / "data" / "one_axis.toml"
 
 
 @pytest.fixture(scope="module")
@@ -141,7 +43,7 @@ def three() -> case.Case:
 @pytest.fixture(scope="module")
 def one_axis_path(tmp_path_factory) -> str:
     path = tmp_path_factory.mktemp("cases") / "one_axis.toml"
-    path.write_text(textwrap.dedent(ONE_AXIS), encoding="utf-8")
+    path.write_text(ONE_AXIS.read_text(encoding="utf-8"), encoding="utf-8")
     return str(path)
 
 
@@ -199,16 +101,16 @@ def test_check_on_three_axis_is_linear_at_level_1_and_shows_the_film_nonlinearit
 def test_check_cli_on_a_user_planar_case(capsys, one_axis_path, tmp_path):
     data = _json(
         capsys,
-        ["check", "--case", one_axis_path, "--freqs", "120", "--levels", "1,50", "--json", "--no-plots"],
+        ["check", "--case", one_axis_path, "--freqs", "120", "--levels", "1,20", "--json", "--no-plots"],
     )
-    assert data["inputs"] == ["e_a"]
-    assert data["sensors"] == [{"output": "a_top", "unit": "m/s^2"}]
+    assert data["inputs"] == ["e_drive"]
+    assert data["sensors"] == [{"output": "a_top", "unit": "m/s^2"}, {"output": "a_corner", "unit": "m/s^2"}]
     low, high = data["points"]
     assert low["sensors"][0]["error_pct"] < 100 * LINEAR_AT_LEVEL_1
     assert high["sensors"][0]["error_pct"] > 10 * low["sensors"][0]["error_pct"]
     assert high["min_gap_film"] in ("upper", "lower")
     assert main(["check", "--case", one_axis_path, "--freqs", "120", "--drive", "e_h", "--no-plots"]) == 2
-    assert "expected one of e_a, both" in capsys.readouterr().err
+    assert "expected one of e_drive, both" in capsys.readouterr().err
 
 
 # --- sweep and Monte Carlo ------------------------------------------------------------------------------
