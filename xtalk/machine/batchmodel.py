@@ -39,7 +39,7 @@ __all__ = ["LinearBatch", "fallback_reason", "linearize_batch", "stack"]
 
 
 @dataclass(frozen=True)
-class LinearBatch:
+class LinearBatch(linear.Named):
     """Linear state-space models of P parameter points, one structure: ``x' = A x + B e``, ``y = C x + D e``.
 
     Attributes
@@ -76,28 +76,6 @@ class LinearBatch:
 
     def __len__(self) -> int:
         return self.A.shape[0]
-
-    def output(self, name: str) -> int:
-        """Index of a named output.
-
-        Parameters
-        ----------
-        name : str
-            Output name.
-
-        """
-        return self.outputs.index(name)
-
-    def input(self, name: str) -> int:
-        """Index of a named input.
-
-        Parameters
-        ----------
-        name : str
-            Input name.
-
-        """
-        return self.inputs.index(name)
 
     def model(self, p: int) -> linear.Linear:
         """The model of point p as a :class:`xtalk.machine.linear.Linear`.

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import topology
 
-__all__ = ["Linear", "output_signals", "row_sum", "state_space"]
+__all__ = ["Linear", "Named", "output_signals", "row_sum", "state_space"]
 
 
 def row_sum(rows: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -31,8 +31,37 @@ def row_sum(rows: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return (np.swapaxes(rows, -1, -2) * weights[..., None, :]) @ rows
 
 
+class Named:
+    """Signal look-up shared by a linear model and a batch of them (both have ``outputs`` and ``inputs``)."""
+
+    outputs: tuple[str, ...]
+    inputs: tuple[str, ...]
+
+    def output(self, name: str) -> int:
+        """Index of a named output.
+
+        Parameters
+        ----------
+        name : str
+            Output name.
+
+        """
+        return self.outputs.index(name)
+
+    def input(self, name: str) -> int:
+        """Index of a named input.
+
+        Parameters
+        ----------
+        name : str
+            Input name.
+
+        """
+        return self.inputs.index(name)
+
+
 @dataclass(frozen=True)
-class Linear:
+class Linear(Named):
     """Linear state-space model ``x' = A x + B e``, ``y = C x + D e`` with named signals.
 
     States and outputs are deviations from the equilibrium :attr:`Plant.x0`.
@@ -68,28 +97,6 @@ class Linear:
     sensors: tuple[str, ...] = ()
     axes: tuple[tuple[str, str], ...] = ()
     directions: tuple[tuple[float, float, float], ...] = ()
-
-    def output(self, name: str) -> int:
-        """Index of a named output.
-
-        Parameters
-        ----------
-        name : str
-            Output name.
-
-        """
-        return self.outputs.index(name)
-
-    def input(self, name: str) -> int:
-        """Index of a named input.
-
-        Parameters
-        ----------
-        name : str
-            Input name.
-
-        """
-        return self.inputs.index(name)
 
 
 def output_signals(

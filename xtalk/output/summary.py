@@ -73,11 +73,7 @@ def nominal_forces(model: Case | Plant) -> dict[str, float]:
 
 
 def nominal_force(model: Case | Plant) -> float:
-    """Blocked-coil force of the first driver (the paper's horizontal one) at the drive level [N].
-
-    Voltage amplifier: Gamma A_m e_d / R (the coil force at zero velocity, and also at the
-    electro-mechanical series resonance where back-EMF and inductive drop cancel). Current
-    amplifier: Gamma G_i e_d.
+    """The first driver's entry of :func:`nominal_forces` (the paper's horizontal driver) [N].
 
     Parameters
     ----------
